@@ -1,0 +1,1 @@
+"""Washout Workbench pipeline: scenario → washout → CLIK → virtual IMU → metrics (no GUI imports)."""
