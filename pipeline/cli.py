@@ -1,0 +1,165 @@
+"""``workbench`` console command.
+
+    workbench run --scenario NAME|FILE.csv [--params FILE] [--mode accel|gyro] [--robot NAME] --out DIR
+    workbench scenarios
+    workbench robots
+    workbench serve [--host 127.0.0.1] [--port 8080] [--params FILE]
+
+Exit codes: 0 run completed; 2 bad input (one-line error, no traceback); 3 verdict failed with
+``--require-pass``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from collections.abc import Sequence
+
+from .errors import WorkbenchError
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_VERDICT_FAILED = 0, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse's default is also 2)
+        self.exit(EXIT_BAD_INPUT, f"error: {message} (see `workbench {self.prog.split()[-1]} --help`)\n")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="workbench", description="Washout Workbench: replay railway runs on an IMU with a robot")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="run the pipeline headless and write joints.csv, imu.csv, report.json")
+    run.add_argument("--scenario", required=True, help="built-in scenario name or a CSV file (t,fx,fy,fz,wx,wy,wz)")
+    run.add_argument("--params", help="parameter set JSON (default: built-in defaults)")
+    run.add_argument("--mode", choices=("accel", "gyro"), help="test mode (overrides the parameter set)")
+    run.add_argument("--robot", help="robot name (overrides the parameter set); see `workbench robots`")
+    run.add_argument("--out", required=True, help="output folder")
+    run.add_argument("--resample", action="store_true", help="resample a non-uniform CSV time base (with a warning)")
+    run.add_argument("--require-pass", action="store_true", help="exit 3 when the verdict fails")
+    run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    sub.add_parser("robots", help="list the robots")
+    serve = sub.add_parser("serve", help="start the browser workbench")
+    serve.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1: this machine only)")
+    serve.add_argument("--port", type=int, default=8080)
+    serve.add_argument("--params", help="parameter set or saved session to start from")
+    return parser
+
+
+class _ProgressBar:
+    """tqdm bar over the pipeline stages, shown only once a run has lasted more than a second."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.start = time.perf_counter()
+        self.bar = None
+        self.stage = ""
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            if time.perf_counter() - self.start < 1.0:
+                return
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=100, unit="%", file=sys.stderr, dynamic_ncols=True, leave=False)
+        if stage != self.stage:
+            self.stage = stage
+            self.bar.set_description(stage)
+        self.bar.n = round(100 * fraction)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .export import write_outputs
+    from .params import ParameterSet, load_params
+    from .runner import StagedPipeline
+
+    params = load_params(args.params) if args.params else ParameterSet()
+    if args.mode:
+        params = dataclasses.replace(params, mode=args.mode)
+    if args.robot:
+        params = dataclasses.replace(params, robot=dataclasses.replace(params.robot, name=args.robot))
+    scenario = None
+    if args.scenario.lower().endswith(".csv"):
+        from .csvio import load_csv
+
+        scenario = load_csv(args.scenario, resample=args.resample)
+        for warning in scenario.info.get("warnings", []):
+            print(f"warning: {warning}", file=sys.stderr)
+    params = dataclasses.replace(params, scenario=dataclasses.replace(params.scenario, name=args.scenario))
+    progress = _ProgressBar(enabled=not args.quiet and sys.stderr.isatty())
+    try:
+        result = StagedPipeline().run(params, scenario, progress=progress)
+    finally:
+        progress.close()
+    paths = write_outputs(result, args.out)
+    judged = result.metrics.verdict
+    if not args.quiet:
+        summary = ", ".join(
+            f"{name} NRMSE {100 * m.nrmse:.1f} %" if m.nrmse is not None else f"{name} RMS {m.rms_error:.3g}"
+            for name, m in result.metrics.channels.items()
+        )
+        print(f"{'PASS' if judged.passed else 'FAIL'}: {summary}")
+        for failure in judged.failures:
+            print(f"  fail: {failure}")
+        for warning in judged.warnings:
+            print(f"  warning: {warning}")
+        print(f"wrote {', '.join(str(p) for p in paths.values())}")
+    if args.require_pass and not judged.passed:
+        return EXIT_VERDICT_FAILED
+    return EXIT_OK
+
+
+def _cmd_scenarios() -> int:
+    from .scenarios import describe_scenarios
+
+    for name, description in describe_scenarios():
+        print(f"{name:14s} {description}")
+    return EXIT_OK
+
+
+def _cmd_robots() -> int:
+    from .robots import robot_names, robot_spec
+
+    for name in robot_names():
+        spec = robot_spec(name)
+        print(f"{name:10s} {spec.title} (flange frame {spec.flange_frame})")
+    return EXIT_OK
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from app.workbench import serve
+
+    serve(host=args.host, port=args.port, params_path=args.params)
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``workbench`` command."""
+    args = _build_parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            return _cmd_run(args)
+        if args.command == "scenarios":
+            return _cmd_scenarios()
+        if args.command == "robots":
+            return _cmd_robots()
+        return _cmd_serve(args)
+    except WorkbenchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

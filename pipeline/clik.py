@@ -1,0 +1,357 @@
+"""Closed-loop inverse kinematics of the sensor frame S (paper section 3).
+
+Two variants, both first-order and integrated with explicit Euler at the controller period T (default 2 ms,
+the Comau C4G Open cycle):
+
+- ``quaternion`` — eq. (3)–(4): q̇ = J* [ṗ_d + K_p e_p ; ω_d + K_o e_o], J* = Jᵀ(J Jᵀ + k² I)⁻¹,
+  e_o = η_e ε_d − η_d ε_e − S(ε_d) ε_e. All six task coordinates are tracked.
+- ``manipulability`` — eq. (10)–(14): the task drops the coordinate the mode leaves free and the remaining
+  degrees of freedom climb the manipulability gradient in the null space:
+  q̇ = J*(ẋ_d + K e) + (I − J* J) q̇_0, q̇_0 = k_0 ∇w(q) + (return term).
+  Accelerometer mode: 5-DOF task (position + roll/pitch), yaw free; the return term −k_ψ ψ ∂ψ/∂q keeps the yaw
+  from wandering (a yawed sensor mixes the x/y translation channels). Gyroscope mode: 3-DOF task (attitude),
+  position free; the return term −k_p J_pᵀ(p − p₀) keeps the sensor near its neutral position.
+
+Joint position, velocity and acceleration limits are enforced on every step (the velocity command is scaled,
+never silently clipped per joint, and each saturation is recorded with its first time).
+
+Orientation in the world frame A: the task angular velocity ω is the angular part of the frame Jacobian in
+``LOCAL_WORLD_ALIGNED``; the accelerometer-mode task keeps its x and y rows. With R = Rz(ψ)·R_tilt, a change of
+ψ alone is a rotation about the world z axis, so the dropped row is exactly the free one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+from pydantic import Field
+from scipy.spatial.transform import Rotation, Slerp
+
+from .errors import ParameterError
+from .manipulability import manipulability_gradient_analytic, manipulability_gradient_numeric
+from .paramtypes import frozen_params
+from .robots import Robot
+
+ProgressCallback = Callable[[float], None]
+
+
+@frozen_params
+class ClikParams:
+    """CLIK gains and settings (paper eq. 3, 11, 13)."""
+
+    variant: Literal["quaternion", "manipulability"] = "manipulability"
+    period: float = Field(0.002, gt=1e-4, le=0.02)  # s, controller period T
+    position_gain: float = Field(50.0, gt=0, le=5000)  # K_p, 1/s
+    orientation_gain: float = Field(50.0, gt=0, le=5000)  # K_o, 1/s
+    damping: float = Field(1e-3, ge=0, le=1)  # k of the damped pseudo-inverse
+    null_space_gain: float = Field(0.5, ge=0, le=100)  # k_0 of eq. (13), rad/s per unit of ∇w
+    gradient: Literal["analytic", "numeric"] = "analytic"  # ∇w via kinematic Hessians or eq. (14)
+    gradient_step: float = Field(1e-6, gt=0, le=1e-2)  # Δq of eq. (14), rad
+    yaw_return_gain: float = Field(2.0, ge=0, le=1000)  # k_ψ, 1/s (accel mode, manipulability variant)
+    position_return_gain: float = Field(2.0, ge=0, le=1000)  # k_p0, 1/s (gyro mode, manipulability variant)
+    backend: Literal["fast", "pinocchio"] = "pinocchio"  # compiled serial-chain step or pinocchio reference
+
+    def __post_init__(self) -> None:
+        for name in ("position_gain", "orientation_gain"):
+            if getattr(self, name) * self.period >= 1.0:
+                raise ValueError(
+                    f"{name} × period = {getattr(self, name) * self.period:.2f} must stay below 1 for a stable "
+                    "Euler step; lower the gain or the period"
+                )
+
+
+@dataclass(frozen=True, eq=False)
+class TaskReference:
+    """Desired sensor pose in A on the controller grid (absolute, neutral pose included)."""
+
+    t: np.ndarray  # (M,)
+    position: np.ndarray  # (M,3) m
+    velocity: np.ndarray  # (M,3) m/s
+    rotation: np.ndarray  # (M,3,3) R_S^A
+    angular_velocity: np.ndarray  # (M,3) rad/s in A
+    mode: Literal["accel", "gyro"]
+
+
+@dataclass(frozen=True)
+class LimitEvent:
+    """A joint limit that bound the motion: kind ∈ {position, velocity, acceleration}, 0-based joint."""
+
+    kind: str
+    joint: int
+    joint_name: str
+    first_time: float  # s
+    steps: int  # number of controller steps that saturated
+
+    def describe(self) -> str:
+        return (
+            f"joint {self.joint + 1} ({self.joint_name}) hit its {self.kind} limit at {self.first_time:.2f} s "
+            f"({self.steps} controller steps)"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class ClikResult:
+    """Joint trajectory and tracking record at the controller rate."""
+
+    t: np.ndarray  # (M,) s
+    q: np.ndarray  # (M,6) rad
+    dq: np.ndarray  # (M,6) rad/s: commanded q̇_k = (q_{k+1} − q_k)/T
+    position_error: np.ndarray  # (M,3) m, p_d − p_e before the step
+    orientation_error: np.ndarray  # (M,) rad, angle of the tracked attitude error
+    manipulability: np.ndarray  # (M,)
+    yaw: np.ndarray  # (M,) rad, sensor yaw ψ (free in accel mode)
+    events: tuple[LimitEvent, ...]
+    diverged_at: float | None  # s, first time the tracking error exceeded 5 cm / 5°, or None
+    position_tracked: bool = True  # False in gyro mode with the manipulability variant (position is free)
+
+
+def _freeze(*arrays: np.ndarray) -> None:
+    for array in arrays:
+        array.flags.writeable = False
+
+
+def task_reference(
+    motion_t: np.ndarray,
+    displacement: np.ndarray,
+    velocity: np.ndarray,
+    rotation: np.ndarray,
+    angular_velocity: np.ndarray,
+    mode: Literal["accel", "gyro"],
+    neutral: pin.SE3,
+    period: float,
+) -> TaskReference:
+    """Resample a washout motion onto the controller grid and place it at the robot's neutral sensor pose.
+
+    Positions and velocities are interpolated linearly, attitudes by spherical linear interpolation. The
+    desired attitude is R_d = R_ref · R₀ (R₀ the neutral sensor attitude, identity for a world-aligned mount).
+    """
+    t0, t1 = float(motion_t[0]), float(motion_t[-1])
+    steps = int(np.floor((t1 - t0) / period + 1e-9)) + 1
+    t = t0 + period * np.arange(steps)
+    same_grid = steps == motion_t.shape[0] and np.allclose(t, motion_t, atol=1e-9 * max(1.0, t1))
+
+    def interp(values: np.ndarray) -> np.ndarray:
+        if same_grid:
+            return np.array(values, dtype=float)
+        return np.stack([np.interp(t, motion_t, values[:, i]) for i in range(values.shape[1])], axis=1)
+
+    if same_grid:
+        rot = np.array(rotation, dtype=float)
+    else:
+        rot = Slerp(motion_t, Rotation.from_matrix(rotation))(t).as_matrix()
+    rot = rot @ neutral.rotation
+    position = interp(displacement) + neutral.translation
+    out = TaskReference(t, position, interp(velocity), rot, interp(angular_velocity), mode)
+    _freeze(out.t, out.position, out.velocity, out.rotation, out.angular_velocity)
+    return out
+
+
+def quaternion_error(rotation_desired: np.ndarray, rotation_actual: np.ndarray) -> np.ndarray:
+    """e_o = η_e ε_d − η_d ε_e − S(ε_d) ε_e (eq. 4), unit quaternions of the two attitudes, same hemisphere."""
+    qd = pin.Quaternion(rotation_desired).coeffs()  # x, y, z, w
+    qe = pin.Quaternion(rotation_actual).coeffs()
+    if float(qd @ qe) < 0.0:
+        qd = -qd
+    eps_d, eta_d = qd[:3], qd[3]
+    eps_e, eta_e = qe[:3], qe[3]
+    return eta_e * eps_d - eta_d * eps_e - np.cross(eps_d, eps_e)
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def damped_pinv_solve(jacobian: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:
+    """J* rhs with J* = Jᵀ(J Jᵀ + k² I)⁻¹ (eq. 3)."""
+    gram = jacobian @ jacobian.T
+    gram[np.diag_indices_from(gram)] += damping * damping
+    return jacobian.T @ np.linalg.solve(gram, rhs)
+
+
+def damped_pinv(jacobian: np.ndarray, damping: float) -> np.ndarray:
+    """J* = Jᵀ(J Jᵀ + k² I)⁻¹."""
+    gram = jacobian @ jacobian.T
+    gram[np.diag_indices_from(gram)] += damping * damping
+    return np.linalg.solve(gram, jacobian).T
+
+
+@dataclass
+class _LimitRecorder:
+    joint_names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        self.first: dict[tuple[str, int], float] = {}
+        self.count: dict[tuple[str, int], int] = {}
+
+    def hit(self, kind: str, joints: np.ndarray, time: float) -> None:
+        for joint in np.flatnonzero(joints):
+            key = (kind, int(joint))
+            self.first.setdefault(key, time)
+            self.count[key] = self.count.get(key, 0) + 1
+
+    def events(self) -> tuple[LimitEvent, ...]:
+        return tuple(
+            LimitEvent(kind, joint, self.joint_names[joint], self.first[(kind, joint)], self.count[(kind, joint)])
+            for kind, joint in sorted(self.first, key=lambda key: self.first[key])
+        )
+
+
+def apply_joint_limits(
+    q: np.ndarray,
+    dq: np.ndarray,
+    dq_previous: np.ndarray,
+    robot: Robot,
+    period: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Scale/clip a velocity command so that speed, acceleration and position limits hold after the step.
+
+    Returns the admissible command and three boolean masks (velocity, acceleration, position saturation).
+    Speed and acceleration are limited by scaling the whole command (or its change), which keeps the
+    Cartesian direction; the position limit stops the joint at its bound.
+    """
+    speed_ratio = np.abs(dq) / robot.v_max
+    speed_hit = speed_ratio > 1.0
+    if speed_hit.any():
+        dq = dq / speed_ratio.max()
+    change = dq - dq_previous
+    accel_ratio = np.abs(change) / (robot.a_max * period)
+    accel_hit = accel_ratio > 1.0
+    if accel_hit.any():
+        dq = dq_previous + change / accel_ratio.max()
+    q_next = q + dq * period
+    position_hit = (q_next > robot.q_max) | (q_next < robot.q_min)
+    if position_hit.any():
+        dq = np.where(position_hit, (np.clip(q_next, robot.q_min, robot.q_max) - q) / period, dq)
+    return dq, speed_hit, accel_hit, position_hit
+
+
+def run_clik(
+    robot: Robot,
+    reference: TaskReference,
+    params: ClikParams,
+    q_start: np.ndarray | None = None,
+    progress: ProgressCallback | None = None,
+) -> ClikResult:
+    """Track ``reference`` with the sensor frame; dispatches to the compiled backend when asked."""
+    if params.backend == "fast":
+        from .fastclik import run_clik_fast
+
+        return run_clik_fast(robot, reference, params, q_start=q_start, progress=progress)
+    return run_clik_reference(robot, reference, params, q_start=q_start, progress=progress)
+
+
+def run_clik_reference(
+    robot: Robot,
+    reference: TaskReference,
+    params: ClikParams,
+    q_start: np.ndarray | None = None,
+    progress: ProgressCallback | None = None,
+) -> ClikResult:
+    """The straightforward loop: one pinocchio call sequence per controller step (the reference and baseline)."""
+    model = robot.model
+    data = model.createData()
+    frame = robot.sensor_frame_id
+    nv = model.nv
+    steps = reference.t.shape[0]
+    if abs(float(reference.t[1] - reference.t[0]) - params.period) > 1e-9:
+        raise ParameterError("clik.period: the task reference is not on the controller grid; rebuild it")
+    period = params.period
+    kp, ko, k_damp = params.position_gain, params.orientation_gain, params.damping
+    redundant = params.variant == "manipulability"
+    accel_mode = reference.mode == "accel"
+    position_tracked = accel_mode or not redundant
+    neutral_position = reference.position[0]
+    gradient_fn = (
+        manipulability_gradient_analytic
+        if params.gradient == "analytic"
+        else (lambda m, d, q: manipulability_gradient_numeric(m, d, q, params.gradient_step))
+    )
+
+    q = np.array(robot.neutral_q if q_start is None else q_start, dtype=float)
+    q_out = np.empty((steps, nv))
+    dq_out = np.empty((steps, nv))
+    position_error = np.empty((steps, 3))
+    orientation_error = np.empty(steps)
+    manip = np.empty(steps)
+    yaw = np.empty(steps)
+    limits = _LimitRecorder(robot.joint_names)
+    dq_previous = np.zeros(nv)
+    diverged_at: float | None = None
+    identity = np.eye(nv)
+    report_every = max(1, steps // 100)
+
+    for k in range(steps):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacement(model, data, frame)
+        placement = data.oMf[frame]
+        jacobian = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        p_e = placement.translation
+        r_e = placement.rotation
+        psi = float(np.arctan2(r_e[1, 0], r_e[0, 0]))
+
+        r_d = reference.rotation[k]
+        omega_d = reference.angular_velocity[k]
+        if accel_mode and redundant:
+            # yaw is free: aim at the reference tilt under the sensor's current yaw
+            yaw_rotation = rot_z(psi - float(np.arctan2(r_d[1, 0], r_d[0, 0])))
+            r_d = yaw_rotation @ r_d
+            omega_d = yaw_rotation @ omega_d
+        e_p = reference.position[k] - p_e
+        e_o = quaternion_error(r_d, r_e)
+        twist = np.concatenate([reference.velocity[k] + kp * e_p, omega_d + ko * e_o])
+
+        if not redundant:
+            dq = damped_pinv_solve(jacobian, twist, k_damp)
+            w = float(abs(np.linalg.det(jacobian)))
+        else:
+            rows = [0, 1, 2, 3, 4] if accel_mode else [3, 4, 5]
+            task_jacobian = jacobian[rows]
+            pinv = damped_pinv(task_jacobian, k_damp)
+            w, grad = gradient_fn(model, data, q)
+            secondary = params.null_space_gain * grad
+            if accel_mode:
+                secondary = secondary - params.yaw_return_gain * psi * jacobian[5]
+            else:
+                secondary = secondary - params.position_return_gain * (jacobian[:3].T @ (p_e - neutral_position))
+            dq = pinv @ twist[rows] + (identity - pinv @ task_jacobian) @ secondary
+
+        error_angle = 2.0 * float(np.arcsin(min(1.0, float(np.linalg.norm(e_o)))))
+        if not np.all(np.isfinite(dq)):
+            dq = np.zeros(nv)
+        position_lost = position_tracked and float(np.linalg.norm(e_p)) > 0.05
+        if diverged_at is None and (position_lost or error_angle > np.radians(5.0)):
+            diverged_at = float(reference.t[k])
+        dq, speed_hit, accel_hit, position_hit = apply_joint_limits(q, dq, dq_previous, robot, period)
+        time = float(reference.t[k])
+        if speed_hit.any():
+            limits.hit("velocity", speed_hit, time)
+        if accel_hit.any():
+            limits.hit("acceleration", accel_hit, time)
+        if position_hit.any():
+            limits.hit("position", position_hit, time)
+
+        q_out[k] = q
+        dq_out[k] = dq
+        position_error[k] = e_p
+        orientation_error[k] = error_angle
+        manip[k] = w
+        yaw[k] = psi
+        q = q + dq * period
+        dq_previous = dq
+        if progress is not None and k % report_every == 0:
+            progress(k / steps)
+
+    if progress is not None:
+        progress(1.0)
+    t = np.array(reference.t, dtype=float)
+    result = ClikResult(
+        t, q_out, dq_out, position_error, orientation_error, manip, yaw, limits.events(), diverged_at, position_tracked
+    )
+    _freeze(result.t, result.q, result.dq, result.position_error, result.orientation_error)
+    _freeze(result.manipulability, result.yaw)
+    return result

@@ -1,0 +1,75 @@
+"""Virtual IMU on the simulated flange (paper eq. 15–16).
+
+f^S = R_A^S (a^A − g^A), with a^A the classical (not spatial) acceleration of the sensor origin, and
+ω^S = R_A^S ω^A. With pinocchio: ``forwardKinematics(model, data, q, v, a)`` then
+``getFrameClassicalAcceleration(..., LOCAL)`` (the spatial acceleration of ``getFrameAcceleration`` misses ω×v)
+and ``getFrameVelocity(..., LOCAL)``, both already expressed in S.
+
+Joint velocities and accelerations come from the joint positions the controller sends (one per period):
+central differences q̇_k = (q_{k+1} − q_{k−1})/2T and q̈_k = (q_{k+1} − 2q_k + q_{k−1})/T², one-sided at the ends.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .robots import Robot
+
+
+@dataclass(frozen=True, eq=False)
+class ImuResult:
+    """What the sensor on the simulated robot measures, in S."""
+
+    t: np.ndarray  # (M,) s
+    specific_force: np.ndarray  # (M,3) m/s²
+    angular_rate: np.ndarray  # (M,3) rad/s
+    sensor_position: np.ndarray  # (M,3) m in A (for display)
+    sensor_rotation: np.ndarray  # (M,3,3) R_S^A (for display)
+
+
+def joint_derivatives(q: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint velocity and acceleration by central differences of sampled positions (one-sided at the ends)."""
+    q = np.asarray(q, dtype=float)
+    velocity = np.gradient(q, period, axis=0, edge_order=1)
+    acceleration = np.zeros_like(q)
+    if q.shape[0] >= 3:
+        acceleration[1:-1] = (q[2:] - 2.0 * q[1:-1] + q[:-2]) / period**2
+        acceleration[0] = acceleration[1]
+        acceleration[-1] = acceleration[-2]
+    return velocity, acceleration
+
+
+def virtual_imu_pinocchio(
+    robot: Robot, t: np.ndarray, q: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray
+) -> ImuResult:
+    """Eq. (15)–(16) sample by sample with pinocchio (the reference implementation)."""
+    model = robot.model
+    data = model.createData()
+    frame = robot.sensor_frame_id
+    gravity = np.asarray(model.gravity.linear)
+    steps = q.shape[0]
+    specific_force = np.empty((steps, 3))
+    angular_rate = np.empty((steps, 3))
+    position = np.empty((steps, 3))
+    rotation = np.empty((steps, 3, 3))
+    for k in range(steps):
+        pin.forwardKinematics(model, data, q[k], velocity[k], acceleration[k])
+        placement = pin.updateFramePlacement(model, data, frame)
+        accel = pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL).linear
+        specific_force[k] = accel - placement.rotation.T @ gravity
+        angular_rate[k] = pin.getFrameVelocity(model, data, frame, pin.LOCAL).angular
+        position[k] = placement.translation
+        rotation[k] = placement.rotation
+    result = ImuResult(np.array(t, dtype=float), specific_force, angular_rate, position, rotation)
+    for array in (result.t, specific_force, angular_rate, position, rotation):
+        array.flags.writeable = False
+    return result
+
+
+def virtual_imu(robot: Robot, t: np.ndarray, q: np.ndarray, period: float) -> ImuResult:
+    """Sensor readings along a sampled joint trajectory ``q`` (M×6) at controller period ``period``."""
+    velocity, acceleration = joint_derivatives(q, period)
+    return virtual_imu_pinocchio(robot, t, q, velocity, acceleration)

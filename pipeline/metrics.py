@@ -1,0 +1,302 @@
+"""How well the robot reproduces the run, band by band, and whether it stays inside its limits (DESIGN.md §5).
+
+Signal metrics, per channel (fx, fy, fz, wx, wy, wz), reference (R) against reproduced (S):
+- band-limited RMS error and NRMSE: both signals zero-phase low-passed at the band edge (default 10 Hz),
+  the first and last ``trim`` seconds left out; NRMSE = RMS(error) / std(reference);
+- correlation of the band-limited signals;
+- H1 transfer estimate H = P_xy / P_xx (gain, phase) and magnitude-squared coherence over frequency (Welch);
+- reproduced bandwidth: the highest frequency up to which, starting from ``band_low_hz``, coherence ≥ 0.9 and
+  |H| stays within ±1 dB.
+Feasibility: joint-limit margins, peak joint speed and acceleration against their limits, minimum
+manipulability, CLIK tracking error. A verdict compares them with the thresholds of the parameter set.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field
+from scipy import signal
+
+from .paramtypes import frozen_params
+
+CHANNELS = ("fx", "fy", "fz", "wx", "wy", "wz")
+CHANNEL_UNITS = {"fx": "m/s²", "fy": "m/s²", "fz": "m/s²", "wx": "rad/s", "wy": "rad/s", "wz": "rad/s"}
+MODE_CHANNELS = {"accel": ("fx", "fy"), "gyro": ("wx", "wy", "wz")}
+"""The channels each test mode is judged on (accel mode cannot reproduce fz: the expected limitation)."""
+
+
+@frozen_params
+class MetricsParams:
+    """How the comparison is made."""
+
+    band_hz: float = Field(10.0, gt=0)  # upper band edge, Hz
+    band_low_hz: float = Field(0.2, ge=0)  # lower edge of the coherence/bandwidth band, Hz
+    trim: float = Field(2.0, ge=0)  # s left out at each end
+    segment: float = Field(10.0, gt=0.1)  # Welch segment length, s (frequency resolution 1/segment)
+    coherence_level: float = Field(0.9, gt=0, le=1)  # for the reproduced bandwidth
+    gain_tolerance_db: float = Field(1.0, gt=0)  # for the reproduced bandwidth
+
+
+@frozen_params
+class Thresholds:
+    """What a validated parameter set must achieve (all checked by :func:`verdict`)."""
+
+    max_nrmse: float = Field(0.10, gt=0)  # per judged channel
+    min_coherence: float = Field(0.95, gt=0, le=1)  # mean coherence over [band_low_hz, band_hz]
+    max_speed_ratio: float = Field(0.95, gt=0)  # peak |q̇| / limit
+    max_acceleration_ratio: float = Field(1.0, gt=0)  # peak |q̈| / limit
+    min_joint_margin: float = Field(0.05, ge=0)  # rad to the nearest position limit
+    min_manipulability: float = Field(1e-3, ge=0)
+    max_position_error: float = Field(1e-3, gt=0)  # m, CLIK tracking
+    max_orientation_error: float = Field(float(np.radians(0.1)), gt=0)  # rad, CLIK tracking
+
+
+@dataclass(frozen=True)
+class ChannelMetrics:
+    """Reproduction quality of one channel."""
+
+    channel: str
+    unit: str
+    rms_error: float
+    nrmse: float | None  # None when the reference has no variation to normalise by
+    correlation: float | None
+    mean_coherence: float  # over [band_low_hz, band_hz]
+    min_coherence: float
+    bandwidth_hz: float  # reproduced bandwidth (0 when even the lowest band fails)
+
+
+@dataclass(frozen=True, eq=False)
+class Spectra:
+    """H1 estimate and coherence per channel (for plots)."""
+
+    frequency: np.ndarray  # (F,) Hz
+    gain: np.ndarray  # (6, F)
+    phase: np.ndarray  # (6, F) rad
+    coherence: np.ndarray  # (6, F)
+
+
+@dataclass(frozen=True)
+class JointMetrics:
+    """Feasibility of the joint trajectory."""
+
+    joint_names: tuple[str, ...]
+    margin: tuple[float, ...]  # rad, smallest distance to either position limit
+    peak_speed_ratio: tuple[float, ...]  # peak |q̇| / v_max
+    peak_speed_time: tuple[float, ...]  # s
+    peak_acceleration_ratio: tuple[float, ...]  # peak |q̈| / a_max
+    peak_acceleration_time: tuple[float, ...]
+    min_manipulability: float
+    max_position_error: float  # m (after the trim)
+    max_orientation_error: float  # rad (after the trim)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    passed: bool
+    failures: tuple[str, ...]
+    warnings: tuple[str, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class MetricsResult:
+    mode: Literal["accel", "gyro"]
+    channels: Mapping[str, ChannelMetrics]
+    spectra: Spectra
+    joints: JointMetrics
+    verdict: Verdict
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (no spectra arrays)."""
+        return {
+            "mode": self.mode,
+            "judged_channels": list(MODE_CHANNELS[self.mode]),
+            "channels": {name: asdict(value) for name, value in self.channels.items()},
+            "joints": asdict(self.joints),
+            "verdict": asdict(self.verdict),
+        }
+
+
+def _lowpass(values: np.ndarray, cutoff_hz: float, sample_rate: float) -> np.ndarray:
+    nyquist = 0.5 * sample_rate
+    if cutoff_hz >= 0.95 * nyquist:
+        return np.array(values, dtype=float)
+    sos = signal.butter(4, cutoff_hz, btype="low", fs=sample_rate, output="sos")
+    return signal.sosfiltfilt(sos, values, axis=0)
+
+
+def band_limited(values: np.ndarray, params: MetricsParams, sample_rate: float) -> np.ndarray:
+    """Zero-phase low-pass at the band edge (4th-order Butterworth, forward-backward)."""
+    return _lowpass(values, params.band_hz, sample_rate)
+
+
+def _trim_slice(n: int, sample_rate: float, trim: float) -> slice:
+    cut = int(round(trim * sample_rate))
+    if 2 * cut >= n - 8:
+        cut = max(0, (n - 8) // 4)
+    return slice(cut, n - cut)
+
+
+def reproduced_bandwidth(
+    frequency: np.ndarray, gain: np.ndarray, coherence: np.ndarray, params: MetricsParams
+) -> float:
+    """Highest frequency from ``band_low_hz`` upwards with coherence ≥ level and |H| within the tolerance."""
+    tolerance = 10.0 ** (params.gain_tolerance_db / 20.0)
+    in_band = frequency >= params.band_low_hz
+    ok = (coherence >= params.coherence_level) & (gain <= tolerance) & (gain >= 1.0 / tolerance)
+    bandwidth = 0.0
+    for f, good in zip(frequency[in_band], ok[in_band], strict=True):
+        if not good:
+            break
+        bandwidth = float(f)
+    return bandwidth
+
+
+def signal_metrics(
+    reference: np.ndarray, reproduced: np.ndarray, sample_rate: float, params: MetricsParams
+) -> tuple[dict[str, ChannelMetrics], Spectra]:
+    """Per-channel comparison of (M,6) reference and reproduced arrays [f, ω] sampled at ``sample_rate``."""
+    ref_band = band_limited(reference, params, sample_rate)
+    rep_band = band_limited(reproduced, params, sample_rate)
+    keep = _trim_slice(reference.shape[0], sample_rate, params.trim)
+    ref_band, rep_band = ref_band[keep], rep_band[keep]
+    ref_raw, rep_raw = reference[keep], reproduced[keep]
+
+    nperseg = int(min(ref_raw.shape[0], max(16, round(params.segment * sample_rate))))
+    ref_centered = ref_raw - ref_raw.mean(axis=0)
+    rep_centered = rep_raw - rep_raw.mean(axis=0)
+    frequency, p_xx = signal.welch(ref_centered, fs=sample_rate, nperseg=nperseg, axis=0)
+    _, p_yy = signal.welch(rep_centered, fs=sample_rate, nperseg=nperseg, axis=0)
+    _, p_xy = signal.csd(ref_centered, rep_centered, fs=sample_rate, nperseg=nperseg, axis=0)
+    tiny = np.finfo(float).tiny
+    transfer = p_xy / np.maximum(p_xx, tiny)
+    coherence = np.abs(p_xy) ** 2 / np.maximum(p_xx * p_yy, tiny)
+    band = (frequency >= params.band_low_hz) & (frequency <= params.band_hz)
+
+    channels: dict[str, ChannelMetrics] = {}
+    for i, name in enumerate(CHANNELS):
+        error = rep_band[:, i] - ref_band[:, i]
+        rms_error = float(np.sqrt(np.mean(error**2)))
+        spread = float(np.std(ref_band[:, i]))
+        scale = max(1e-9, 1e-6 * float(np.max(np.abs(ref_band[:, i]))))
+        nrmse = rms_error / spread if spread > scale else None
+        rep_spread = float(np.std(rep_band[:, i]))
+        correlation = (
+            float(np.corrcoef(ref_band[:, i], rep_band[:, i])[0, 1]) if spread > scale and rep_spread > 0 else None
+        )
+        coh = coherence[band, i] if band.any() else np.zeros(1)
+        channels[name] = ChannelMetrics(
+            channel=name,
+            unit=CHANNEL_UNITS[name],
+            rms_error=rms_error,
+            nrmse=nrmse,
+            correlation=correlation,
+            mean_coherence=float(np.mean(coh)),
+            min_coherence=float(np.min(coh)),
+            bandwidth_hz=reproduced_bandwidth(frequency, np.abs(transfer[:, i]), coherence[:, i], params),
+        )
+    spectra = Spectra(frequency, np.abs(transfer).T.copy(), np.angle(transfer).T.copy(), coherence.T.copy())
+    for array in (spectra.frequency, spectra.gain, spectra.phase, spectra.coherence):
+        array.flags.writeable = False
+    return channels, spectra
+
+
+def joint_metrics(
+    t: np.ndarray,
+    q: np.ndarray,
+    velocity: np.ndarray,
+    acceleration: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    v_max: np.ndarray,
+    a_max: np.ndarray,
+    joint_names: tuple[str, ...],
+    manipulability: np.ndarray,
+    position_error: np.ndarray,
+    orientation_error: np.ndarray,
+    trim_steps: int,
+) -> JointMetrics:
+    """Margins, peak speed/acceleration ratios with their times, manipulability and tracking error."""
+    margin = np.minimum(q.min(axis=0) - q_min, q_max - q.max(axis=0))
+    speed = np.abs(velocity) / v_max
+    accel = np.abs(acceleration) / a_max
+    speed_at = speed.argmax(axis=0)
+    accel_at = accel.argmax(axis=0)
+    keep = slice(min(trim_steps, max(0, len(t) - 1)), None)
+    return JointMetrics(
+        joint_names=tuple(joint_names),
+        margin=tuple(float(x) for x in margin),
+        peak_speed_ratio=tuple(float(speed[i, j]) for j, i in enumerate(speed_at)),
+        peak_speed_time=tuple(float(t[i]) for i in speed_at),
+        peak_acceleration_ratio=tuple(float(accel[i, j]) for j, i in enumerate(accel_at)),
+        peak_acceleration_time=tuple(float(t[i]) for i in accel_at),
+        min_manipulability=float(np.min(manipulability)),
+        max_position_error=float(np.max(np.linalg.norm(position_error[keep], axis=1))),
+        max_orientation_error=float(np.max(orientation_error[keep])),
+    )
+
+
+def verdict(
+    mode: Literal["accel", "gyro"],
+    channels: Mapping[str, ChannelMetrics],
+    joints: JointMetrics,
+    thresholds: Thresholds,
+    params: MetricsParams,
+    extra_failures: tuple[str, ...] = (),
+    extra_warnings: tuple[str, ...] = (),
+) -> Verdict:
+    """Compare the metrics with the thresholds; failures and warnings in plain words."""
+    failures: list[str] = list(extra_failures)
+    warnings: list[str] = list(extra_warnings)
+    band = f"{params.band_low_hz:g}–{params.band_hz:g} Hz"
+    for name in MODE_CHANNELS[mode]:
+        metric = channels[name]
+        if metric.nrmse is None:
+            warnings.append(f"{name}: the reference does not vary, NRMSE not defined (RMS error {metric.rms_error:.3g})")
+        elif metric.nrmse > thresholds.max_nrmse:
+            failures.append(f"{name}: NRMSE {100 * metric.nrmse:.1f} % above {100 * thresholds.max_nrmse:.1f} %")
+        if metric.nrmse is not None and metric.mean_coherence < thresholds.min_coherence:
+            failures.append(
+                f"{name}: mean coherence {metric.mean_coherence:.3f} over {band} below {thresholds.min_coherence:.2f}"
+            )
+    if mode == "accel" and channels["fz"].nrmse is not None:
+        warnings.append(
+            f"fz: NRMSE {100 * channels['fz'].nrmse:.0f} % — accel mode cannot reproduce sustained vertical "
+            "specific force (expected limitation)"
+        )
+    for j, name in enumerate(joints.joint_names):
+        label = f"joint {j + 1} ({name})"
+        ratio, at = joints.peak_speed_ratio[j], joints.peak_speed_time[j]
+        if ratio > thresholds.max_speed_ratio:
+            failures.append(f"{label} reaches {100 * ratio:.0f} % of its speed limit at {at:.1f} s")
+        elif ratio > 0.8 * thresholds.max_speed_ratio:
+            warnings.append(f"{label} reaches {100 * ratio:.0f} % of its speed limit at {at:.1f} s")
+        ratio, at = joints.peak_acceleration_ratio[j], joints.peak_acceleration_time[j]
+        if ratio > thresholds.max_acceleration_ratio:
+            failures.append(f"{label} reaches {100 * ratio:.0f} % of its acceleration limit at {at:.1f} s")
+        elif ratio > 0.8 * thresholds.max_acceleration_ratio:
+            warnings.append(f"{label} reaches {100 * ratio:.0f} % of its acceleration limit at {at:.1f} s")
+        if joints.margin[j] < thresholds.min_joint_margin:
+            failures.append(
+                f"{label} comes within {np.degrees(joints.margin[j]):.1f}° of its position limit "
+                f"(minimum {np.degrees(thresholds.min_joint_margin):.1f}°)"
+            )
+    if joints.min_manipulability < thresholds.min_manipulability:
+        failures.append(
+            f"manipulability drops to {joints.min_manipulability:.2e} (minimum {thresholds.min_manipulability:.1e}):"
+            " the arm passes near a singularity"
+        )
+    if joints.max_position_error > thresholds.max_position_error:
+        failures.append(
+            f"CLIK position error reaches {1000 * joints.max_position_error:.2f} mm "
+            f"(limit {1000 * thresholds.max_position_error:.2f} mm)"
+        )
+    if joints.max_orientation_error > thresholds.max_orientation_error:
+        failures.append(
+            f"CLIK orientation error reaches {np.degrees(joints.max_orientation_error):.3f}° "
+            f"(limit {np.degrees(thresholds.max_orientation_error):.3f}°)"
+        )
+    return Verdict(passed=not failures, failures=tuple(failures), warnings=tuple(warnings))

@@ -1,0 +1,228 @@
+"""``pipeline.run(scenario, params) -> Result``: every stage, in order, with its output kept.
+
+:class:`StagedPipeline` remembers the last output of each stage with the inputs it was computed from, so a
+change of one parameter recomputes only the stages downstream of it (a filter change does not reload the
+robot; a threshold change only re-judges the metrics). ``run`` uses a fresh one.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .clik import ClikResult, TaskReference, run_clik, task_reference
+from .imu import ImuResult, joint_derivatives, virtual_imu
+from .metrics import (
+    MetricsResult,
+    joint_metrics,
+    signal_metrics,
+    verdict,
+)
+from .params import ParameterSet, check_against_sample_rate
+from .robots import Robot, load_robot
+from .scenarios import Scenario, make_scenario
+from .washout import MotionReference, accel_washout, gyro_washout
+
+StageProgress = Callable[[str, float], None]
+"""progress(stage, fraction in [0, 1])."""
+
+STAGES = ("scenario", "washout", "robot", "clik", "imu", "metrics")
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """Immutable record of one run: the inputs and every stage's output."""
+
+    params: ParameterSet
+    scenario: Scenario
+    motion: MotionReference
+    robot: Robot
+    task: TaskReference
+    clik: ClikResult
+    imu: ImuResult
+    reference: np.ndarray  # (M,6) reference [f, ω] on the controller grid
+    joint_velocity: np.ndarray  # (M,6) rad/s, central differences of q
+    joint_acceleration: np.ndarray  # (M,6) rad/s²
+    metrics: MetricsResult
+    timings: dict[str, float] = field(default_factory=dict)  # s per stage (0 when reused from cache)
+
+    @property
+    def reproduced(self) -> np.ndarray:
+        """(M,6) reproduced [f, ω] in S."""
+        return np.hstack([self.imu.specific_force, self.imu.angular_rate])
+
+
+def scenario_from_params(params: ParameterSet) -> Scenario:
+    """The built-in run or CSV file named by ``params.scenario``."""
+    spec = params.scenario
+    if spec.name.lower().endswith(".csv"):
+        from .csvio import load_csv
+
+        return load_csv(spec.name)
+    return make_scenario(spec.name, sample_rate=spec.sample_rate, seed=spec.seed, duration=spec.duration)
+
+
+def reference_on_grid(scenario: Scenario, t: np.ndarray, band_hz: float) -> np.ndarray:
+    """Scenario [f, ω] anti-alias filtered (zero phase, at the larger of 2× band and 0.4× target rate) and
+    interpolated onto the controller grid ``t``."""
+    values = np.hstack([scenario.specific_force, scenario.angular_rate])
+    target_rate = 1.0 / float(t[1] - t[0])
+    if scenario.n == t.shape[0] and np.allclose(scenario.t, t, atol=1e-9):
+        return values
+    if scenario.sample_rate > target_rate * 1.01:
+        from scipy import signal
+
+        cutoff = min(0.4 * target_rate, max(2.0 * band_hz, 0.25 * target_rate))
+        sos = signal.butter(6, cutoff, fs=scenario.sample_rate, output="sos")
+        values = signal.sosfiltfilt(sos, values, axis=0)
+    return np.stack([np.interp(t, scenario.t, values[:, i]) for i in range(6)], axis=1)
+
+
+class StagedPipeline:
+    """Runs the stages, reusing each stage's last output when its inputs are unchanged."""
+
+    def __init__(self) -> None:
+        self._cache: dict[str, tuple[Any, Any]] = {}
+
+    def _stage(self, name: str, key: Any, compute: Callable[[], Any], timings: dict[str, float]) -> Any:
+        cached = self._cache.get(name)
+        if cached is not None and cached[0] == key:
+            timings[name] = 0.0
+            return cached[1]
+        start = time.perf_counter()
+        value = compute()
+        timings[name] = time.perf_counter() - start
+        self._cache[name] = (key, value)
+        return value
+
+    def run(
+        self,
+        params: ParameterSet,
+        scenario: Scenario | None = None,
+        progress: StageProgress | None = None,
+    ) -> Result:
+        """Run every stage for ``params`` (and ``scenario``, else the one ``params.scenario`` names)."""
+        timings: dict[str, float] = {}
+
+        def report(stage: str) -> Callable[[float], None] | None:
+            return None if progress is None else (lambda fraction: progress(stage, fraction))
+
+        if scenario is None:
+            scenario = self._stage("scenario", params.scenario, lambda: scenario_from_params(params), timings)
+        else:
+            timings["scenario"] = 0.0
+        check_against_sample_rate(params, scenario.sample_rate)
+        scenario_key = scenario  # identity: Scenario compares by identity
+
+        washout_params = params.accel_washout if params.mode == "accel" else params.gyro_washout
+        motion: MotionReference = self._stage(
+            "washout",
+            (scenario_key, params.mode, washout_params),
+            lambda: accel_washout(scenario, params.accel_washout)
+            if params.mode == "accel"
+            else gyro_washout(scenario, params.gyro_washout),
+            timings,
+        )
+        robot: Robot = self._stage(
+            "robot",
+            params.robot,
+            lambda: load_robot(params.robot.name, params.robot.sensor_mount_xyz, params.robot.sensor_mount_rpy),
+            timings,
+        )
+
+        def compute_clik() -> tuple[TaskReference, ClikResult]:
+            neutral = robot.sensor_placement(robot.neutral_q)
+            task = task_reference(
+                motion.t,
+                motion.position,
+                motion.velocity,
+                motion.rotation,
+                motion.angular_velocity,
+                motion.mode,
+                neutral,
+                params.clik.period,
+            )
+            return task, run_clik(robot, task, params.clik, progress=report("clik"))
+
+        task, clik = self._stage("clik", (motion, robot, params.clik), compute_clik, timings)
+
+        def compute_imu() -> tuple[ImuResult, np.ndarray, np.ndarray]:
+            velocity, acceleration = joint_derivatives(clik.q, params.clik.period)
+            return virtual_imu(robot, clik.t, clik.q, params.clik.period), velocity, acceleration
+
+        imu, joint_velocity, joint_acceleration = self._stage("imu", clik, compute_imu, timings)
+
+        def compute_metrics() -> tuple[np.ndarray, MetricsResult]:
+            reference = reference_on_grid(scenario, clik.t, params.metrics.band_hz)
+            reproduced = np.hstack([imu.specific_force, imu.angular_rate])
+            rate = 1.0 / params.clik.period
+            channels, spectra = signal_metrics(reference, reproduced, rate, params.metrics)
+            trim_steps = int(round(params.metrics.trim * rate))
+            joints = joint_metrics(
+                clik.t,
+                clik.q,
+                joint_velocity,
+                joint_acceleration,
+                robot.q_min,
+                robot.q_max,
+                robot.v_max,
+                robot.a_max,
+                robot.joint_names,
+                clik.manipulability,
+                clik.position_error if clik.position_tracked else np.zeros_like(clik.position_error),
+                clik.orientation_error,
+                trim_steps,
+            )
+            failures = []
+            if clik.diverged_at is not None:
+                failures.append(
+                    f"CLIK lost the reference at {clik.diverged_at:.2f} s (error above 5 cm or 5°): the motion is "
+                    "out of the robot's reach or through a singularity; soften the washout or change the neutral pose"
+                )
+            failures += [f"{event.describe()}" for event in clik.events if event.kind == "position"]
+            warnings = [event.describe() for event in clik.events if event.kind != "position"]
+            judged = verdict(
+                params.mode, channels, joints, params.thresholds, params.metrics, tuple(failures), tuple(warnings)
+            )
+            return reference, MetricsResult(params.mode, channels, spectra, joints, judged)
+
+        reference, metrics = self._stage(
+            "metrics", (imu, scenario, params.metrics, params.thresholds, params.mode), compute_metrics, timings
+        )
+        return Result(
+            params=params,
+            scenario=scenario,
+            motion=motion,
+            robot=robot,
+            task=task,
+            clik=clik,
+            imu=imu,
+            reference=reference,
+            joint_velocity=joint_velocity,
+            joint_acceleration=joint_acceleration,
+            metrics=metrics,
+            timings=timings,
+        )
+
+
+def run(
+    scenario: Scenario | str | None = None,
+    params: ParameterSet | None = None,
+    progress: StageProgress | None = None,
+) -> Result:
+    """Run the whole pipeline once.
+
+    ``scenario`` may be a :class:`Scenario`, a built-in name or a CSV path (it then overrides
+    ``params.scenario.name``), or None to use ``params.scenario``.
+    """
+    import dataclasses
+
+    params = ParameterSet() if params is None else params
+    if isinstance(scenario, str):
+        params = dataclasses.replace(params, scenario=dataclasses.replace(params.scenario, name=scenario))
+        scenario = None
+    return StagedPipeline().run(params, scenario, progress)
