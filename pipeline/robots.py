@@ -1,0 +1,326 @@
+"""Robots the workbench can drive: their descriptions, limits, neutral poses and sensor mounts.
+
+One URDF per robot serves both pinocchio (kinematics, here) and yourdfpy/viser (display, in the app).
+Frames and units follow DESIGN.md: base frame A z-up, gravity (0, 0, -9.81), SI units (m, rad, s).
+
+Each robot has a *neutral pose* from which the washout motion starts and a *sensor mount* (flange -> sensor
+frame S).  Both are chosen so that at the neutral pose S is exactly world-aligned (R = I), the flange z axis
+points straight down (joint 6 then spins the sensor about the world vertical) and every joint keeps a wide
+margin to its limits.
+
+Usage::
+
+    robot = load_robot("smart_six")
+    placement = robot.sensor_placement(robot.neutral_q)   # pin.SE3, world placement of S
+    w = robot.manipulability(robot.neutral_q)
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import RobotError
+
+if TYPE_CHECKING:  # yourdfpy is imported lazily: only the display needs it
+    import yourdfpy
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+ROBOTS_DIR = REPO_ROOT / "robots"
+SENSOR_FRAME_NAME = "imu_sensor"
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Everything needed to build a robot model: where its URDF is, its flange, neutral pose and sensor mount."""
+
+    name: str  # short key: "smart_six", "ur5", "ur10"
+    title: str  # human-readable name for the user interface
+    urdf_path: Path  # absolute path of the URDF
+    package_dirs: tuple[Path, ...]  # directories in which package:// mesh URIs are resolved
+    flange_frame: str  # name of the flange frame in the URDF
+    neutral_q: tuple[float, ...]  # rad, start and rest pose of the washout motion
+    sensor_mount_xyz: tuple[float, float, float]  # m, flange -> sensor frame S, in flange coordinates
+    sensor_mount_rpy: tuple[float, float, float]  # rad, URDF convention R = Rz(yaw) Ry(pitch) Rx(roll)
+    acceleration_limits: tuple[float, ...]  # rad/s^2 per joint (URDF has no field for them)
+    source: str  # where the model and its numbers come from
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Comau SMART SiX 6-1.4 (the paper's robot), URDF shipped in robots/.
+# Neutral pose (deg): 0, 30, -30, 0, 90, 0.  Upper arm tilted 30 deg forward, forearm lifted 30 deg from
+# perpendicular (elbow bent: 48.6 deg from straight), wrist pitched 90 deg so that the flange faces straight
+# down; joint 5 at 90 deg is as far from the wrist singularity (q5 = 0) as possible.  Flange at
+# (1.092, 0, 0.996) m; the sensor 3 cm below it, at (1.092, 0, 0.966) m.  Smallest margin: joint 3, 30 deg to its
+# upper limit 0 (see robots/README.md on the axis 3 range, which is what pushes the pose out to ~1.1 m).
+# At this pose the flange frame is (x, -y, -z) of the world, so the mount roll of pi makes S world-aligned.
+#
+# Acceleration limits (rad/s^2): 6.5, 8.5, 10, 15, 20, 20.  Comau does not publish joint accelerations.  These
+# are the values of create_SmartSix.m in a public UFMG course project that drove a real SMART SiX ("COMAU
+# SmartSix: Kinematic Modeling and Control", GitHub), not a Comau figure.  Plausibility check: they let each
+# joint reach its top speed (2.44 ... 9.60 rad/s) in 0.33-0.48 s, the order of a loaded industrial arm's
+# ramp-up; treat them as an estimate to be replaced by measured values.
+_SMART_SIX = RobotSpec(
+    name="smart_six",
+    title="Comau SMART SiX 6-1.4",
+    urdf_path=ROBOTS_DIR / "comau_smart_six.urdf",
+    package_dirs=(ROBOTS_DIR,),
+    flange_frame="flange",
+    neutral_q=tuple(float(v) for v in np.deg2rad([0.0, 30.0, -30.0, 0.0, 90.0, 0.0])),
+    sensor_mount_xyz=(0.0, 0.0, 0.03),
+    sensor_mount_rpy=(float(np.pi), 0.0, 0.0),
+    acceleration_limits=(6.5, 8.5, 10.0, 15.0, 20.0, 20.0),
+    source=(
+        "Hand-written URDF robots/comau_smart_six.urdf from the public DH of the SMART SiX 6-1.4 "
+        "(DESIGN.md; DQ Robotics ComauSmartSixRobot.cpp; UFMG create_SmartSix.m), joint ranges from "
+        "lar-lab-unibo/lar_comau and UFMG create_SmartSix.m, joint speeds 140/160/170/450/375/550 deg/s; "
+        "acceleration limits are an estimate (UFMG create_SmartSix.m). See robots/README.md."
+    ),
+)
+
+# ---------------------------------------------------------------------------------------------------------------
+# Universal Robots UR5 / UR10 (CB-series), from example-robot-data (ur_description/urdf/ur*_robot.urdf).
+# Velocity limits are those of that URDF (UR5 3.15/3.2 rad/s, UR10 2.16/3.15/3.2 rad/s).
+# Acceleration limits: Universal Robots does not publish per-joint acceleration limits (the ur_description
+# joint_limits.yaml files state "acceleration limits are not publicly available").  We follow the common public
+# MoveIt configuration practice of max_acceleration = max_velocity numerically, i.e. full speed reached in 1 s.
+# This is a conservative estimate, not a manufacturer figure.
+#
+# Neutral poses (deg), elbow bent, wrist 2 at -90 deg (far from the wrist singularity), tool0 z straight down:
+#   UR5  0, -60, 70, -100, -90, 0  -> tool0 at (0.693, 0.109, 0.307) m
+#   UR10 0, -60, 80, -110, -90, 0  -> tool0 at (0.959, 0.164, 0.369) m
+# There tool0 is (-y, -x, -z) of the world; the mount rpy (pi, 0, -pi/2) = that rotation's transpose makes S
+# world-aligned.  Sensor 3 cm out of the flange along tool0 z.
+_UR_ROBOTS_SUBDIR = "ur_description/urdf"
+_UR_MOUNT_RPY = (float(np.pi), 0.0, float(-np.pi / 2))
+
+
+def _example_robot_data_dir(subpath: str) -> Path:
+    """The example-robot-data ``robots`` directory that holds ``subpath`` (raises RobotError if absent)."""
+    try:
+        import example_robot_data
+    except ImportError as exc:  # pragma: no cover - it is a project dependency
+        raise RobotError("example_robot_data is not installed: pip install example-robot-data-loaders") from exc
+    try:
+        return Path(example_robot_data.getModelPath(subpath)).resolve()
+    except OSError as exc:
+        raise RobotError(f"example-robot-data has no file {subpath!r}; reinstall example-robot-data-loaders") from exc
+
+
+def _ur_spec(name: str, title: str, neutral_deg: Sequence[float], acceleration_limits: tuple[float, ...]) -> RobotSpec:
+    """Spec of a UR arm whose URDF ships with example-robot-data."""
+    subpath = f"{_UR_ROBOTS_SUBDIR}/{name}_robot.urdf"
+    robots_dir = _example_robot_data_dir(subpath)
+    return RobotSpec(
+        name=name,
+        title=title,
+        urdf_path=robots_dir / subpath,
+        # package://example-robot-data/robots/... resolves against the directory that holds example-robot-data/
+        package_dirs=(robots_dir.parent.parent,),
+        flange_frame="tool0",
+        neutral_q=tuple(float(v) for v in np.deg2rad(neutral_deg)),
+        sensor_mount_xyz=(0.0, 0.0, 0.03),
+        sensor_mount_rpy=_UR_MOUNT_RPY,
+        acceleration_limits=acceleration_limits,
+        source=(
+            f"example-robot-data {subpath} (ROS-Industrial ur_description); velocity limits from that URDF; "
+            "acceleration limits = velocity limits x 1 s^-1 (UR publishes none; estimate)."
+        ),
+    )
+
+
+_SPEC_BUILDERS = {
+    "smart_six": lambda: _SMART_SIX,
+    "ur5": lambda: _ur_spec(
+        "ur5", "Universal Robots UR5", (0, -60, 70, -100, -90, 0), (3.15, 3.15, 3.15, 3.2, 3.2, 3.2)
+    ),
+    "ur10": lambda: _ur_spec(
+        "ur10", "Universal Robots UR10", (0, -60, 80, -110, -90, 0), (2.16, 2.16, 3.15, 3.2, 3.2, 3.2)
+    ),
+}
+
+
+def robot_names() -> tuple[str, ...]:
+    """Names accepted by :func:`robot_spec` and :func:`load_robot`, the project's own robot first."""
+    return tuple(_SPEC_BUILDERS)
+
+
+@functools.cache
+def robot_spec(name: str) -> RobotSpec:
+    """The :class:`RobotSpec` of robot ``name``; RobotError listing the valid names if it is unknown."""
+    builder = _SPEC_BUILDERS.get(name)
+    if builder is None:
+        raise RobotError(f"robot: unknown robot {name!r}; choose one of {', '.join(robot_names())}")
+    return builder()
+
+
+def _read_only(values: Sequence[float] | np.ndarray) -> np.ndarray:
+    """A float copy of ``values`` that cannot be written to."""
+    array = np.array(values, dtype=float)
+    array.flags.writeable = False
+    return array
+
+
+def _as_triple(values: Sequence[float], field: str) -> tuple[float, float, float]:
+    """``values`` as a tuple of three finite floats, or RobotError naming ``field``."""
+    try:
+        triple = tuple(float(v) for v in values)
+    except (TypeError, ValueError) as exc:
+        raise RobotError(f"{field}: expected three numbers, got {values!r}") from exc
+    if len(triple) != 3 or not all(np.isfinite(triple)):
+        raise RobotError(f"{field}: expected three finite numbers, got {values!r}")
+    return triple  # type: ignore[return-value]
+
+
+class Robot:
+    """Kinematic model of one robot with one sensor mount.
+
+    Holds the pinocchio model with an added OP_FRAME ``"imu_sensor"`` (the sensor frame S) fixed to the flange.
+    The model is shared by every caller of :func:`load_robot`: treat it as read-only.  The methods below create
+    their own ``pin.Data``, so they are safe to call from several threads.
+    """
+
+    spec: RobotSpec
+    model: pin.Model
+    sensor_frame_id: int
+    joint_names: tuple[str, ...]
+    q_min: np.ndarray
+    q_max: np.ndarray
+    v_max: np.ndarray
+    a_max: np.ndarray
+    neutral_q: np.ndarray
+    sensor_mount: pin.SE3
+
+    def __init__(
+        self,
+        spec: RobotSpec,
+        sensor_mount_xyz: tuple[float, float, float],
+        sensor_mount_rpy: tuple[float, float, float],
+    ) -> None:
+        if not spec.urdf_path.is_file():
+            raise RobotError(f"robot {spec.name}: URDF file {spec.urdf_path} not found")
+        model = pin.buildModelFromUrdf(str(spec.urdf_path))
+        if model.nq != 6 or model.nv != 6:
+            raise RobotError(f"robot {spec.name}: expected a 6-joint arm, the URDF has nq={model.nq}, nv={model.nv}")
+        if not model.existFrame(spec.flange_frame):
+            raise RobotError(f"robot {spec.name}: the URDF has no frame {spec.flange_frame!r}")
+        flange = model.frames[model.getFrameId(spec.flange_frame)]
+        self.sensor_mount = pin.SE3(pin.rpy.rpyToMatrix(np.array(sensor_mount_rpy)), np.array(sensor_mount_xyz))
+        self.sensor_frame_id = model.addFrame(
+            pin.Frame(
+                SENSOR_FRAME_NAME,
+                flange.parentJoint,
+                model.getFrameId(spec.flange_frame),
+                flange.placement * self.sensor_mount,
+                pin.FrameType.OP_FRAME,
+            )
+        )
+        self.spec = spec
+        self.model = model
+        self.joint_names = tuple(model.names[1:])
+        self.q_min = _read_only(model.lowerPositionLimit)
+        self.q_max = _read_only(model.upperPositionLimit)
+        self.v_max = _read_only(model.velocityLimit)
+        self.a_max = _read_only(spec.acceleration_limits)
+        self.neutral_q = _read_only(spec.neutral_q)
+        if self.a_max.shape != (6,) or self.neutral_q.shape != (6,):
+            raise RobotError(f"robot {spec.name}: acceleration_limits and neutral_q need 6 values each")
+
+    def __repr__(self) -> str:
+        return f"Robot({self.spec.name!r}, mount={self.sensor_mount.translation.tolist()})"
+
+    def new_data(self) -> pin.Data:
+        """A fresh pinocchio Data for :attr:`model` (one per thread or per computation)."""
+        return self.model.createData()
+
+    def _joint_vector(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """``q`` as a float array of length nq, or RobotError."""
+        q_array = np.asarray(q, dtype=float)
+        if q_array.shape != (self.model.nq,):
+            raise RobotError(f"q: expected {self.model.nq} joint angles, got shape {q_array.shape}")
+        return q_array
+
+    def sensor_placement(self, q: Sequence[float] | np.ndarray) -> pin.SE3:
+        """World placement of the sensor frame S at joint angles ``q`` (rad)."""
+        data = self.new_data()
+        pin.framesForwardKinematics(self.model, data, self._joint_vector(q))
+        return pin.SE3(data.oMf[self.sensor_frame_id])
+
+    def sensor_jacobian(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """6x6 frame Jacobian of S, LOCAL_WORLD_ALIGNED (rows: linear velocity of S's origin, angular velocity)."""
+        data = self.new_data()
+        return pin.computeFrameJacobian(
+            self.model, data, self._joint_vector(q), self.sensor_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+
+    def manipulability(self, q: Sequence[float] | np.ndarray) -> float:
+        """Yoshikawa manipulability sqrt(det(J J^T)) of the sensor frame's 6x6 Jacobian (0 at a singularity)."""
+        jacobian = self.sensor_jacobian(q)
+        return float(np.sqrt(max(np.linalg.det(jacobian @ jacobian.T), 0.0)))
+
+
+@functools.lru_cache(maxsize=32)
+def _load_robot_cached(
+    name: str, sensor_mount_xyz: tuple[float, float, float], sensor_mount_rpy: tuple[float, float, float]
+) -> Robot:
+    return Robot(robot_spec(name), sensor_mount_xyz, sensor_mount_rpy)
+
+
+def load_robot(
+    name: str,
+    sensor_mount_xyz: Sequence[float] | None = None,
+    sensor_mount_rpy: Sequence[float] | None = None,
+) -> Robot:
+    """The :class:`Robot` ``name`` with the given sensor mount (None = the spec's default); cached per arguments."""
+    spec = robot_spec(name)
+    xyz = _as_triple(spec.sensor_mount_xyz if sensor_mount_xyz is None else sensor_mount_xyz, "sensor_mount_xyz")
+    rpy = _as_triple(spec.sensor_mount_rpy if sensor_mount_rpy is None else sensor_mount_rpy, "sensor_mount_rpy")
+    return _load_robot_cached(name, xyz, rpy)
+
+
+def urdf_reference(spec: RobotSpec) -> str:
+    """How report.json names the URDF: repo-relative path, or ``example-robot-data:<path in its robots dir>``."""
+    path = spec.urdf_path.resolve()
+    parts = path.parts
+    # example-robot-data first: a virtual environment inside the repository would otherwise look "in the repo"
+    for index in range(len(parts) - 2, -1, -1):
+        if parts[index] == "example-robot-data" and parts[index + 1] == "robots":
+            return "example-robot-data:" + Path(*parts[index + 2 :]).as_posix()
+    if path.is_relative_to(REPO_ROOT):
+        return path.relative_to(REPO_ROOT).as_posix()
+    return path.as_posix()
+
+
+def _mesh_filename_handler(fname: str, spec: RobotSpec) -> str:
+    """Resolve a mesh URI of ``spec``'s URDF: package:// against the package dirs, else relative to the URDF."""
+    if fname.startswith("package://"):
+        relative = fname[len("package://") :]
+        for package_dir in spec.package_dirs:
+            candidate = package_dir / relative
+            if candidate.is_file():
+                return str(candidate)
+        return fname
+    if fname.startswith("file://"):
+        return fname[len("file://") :]
+    candidate = Path(fname)
+    return str(candidate if candidate.is_absolute() else spec.urdf_path.parent / candidate)
+
+
+def load_display_urdf(spec: RobotSpec) -> yourdfpy.URDF:
+    """The robot's URDF loaded by yourdfpy with its meshes resolved, for ``viser.extras.ViserUrdf``."""
+    import yourdfpy  # local import: kinematics users do not need it
+
+    return yourdfpy.URDF.load(
+        str(spec.urdf_path),
+        filename_handler=functools.partial(_mesh_filename_handler, spec=spec),
+        load_meshes=True,
+        build_scene_graph=True,
+        load_collision_meshes=False,
+        build_collision_scene_graph=False,
+    )
