@@ -1,0 +1,106 @@
+"""The `workbench` command: outputs, exit codes, one-line errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pipeline.cli import main
+from pipeline.imu import virtual_imu_pinocchio, joint_derivatives
+from pipeline.params import ParameterSet, params_to_dict
+from pipeline.robots import load_robot
+
+
+def _short_params(tmp_path, **changes) -> str:
+    data = params_to_dict(ParameterSet())
+    data["scenario"]["duration"] = 12.0
+    for key, value in changes.items():
+        data[key] = value
+    path = tmp_path / "params.json"
+    path.write_text(json.dumps(data))
+    return str(path)
+
+
+def test_run_writes_the_three_files_and_they_are_consistent(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["run", "--scenario", "braking", "--params", _short_params(tmp_path), "--out", str(out), "--quiet"])
+    assert code == 0
+    with open(out / "joints.csv") as handle:
+        rows = list(csv.reader(handle))
+    header = rows[0]
+    robot = load_robot("smart_six")
+    assert header == ["t", *(f"q_{n}" for n in robot.joint_names), *(f"dq_{n}" for n in robot.joint_names)]
+    table = np.array(rows[1:], dtype=float)
+    assert np.all(np.isfinite(table))
+    period = ParameterSet().clik.period
+    np.testing.assert_allclose(np.diff(table[:, 0]), period, atol=1e-9)
+    imu = np.genfromtxt(out / "imu.csv", delimiter=",", names=True)
+    assert imu.dtype.names[:4] == ("t", "ref_fx", "ref_fy", "ref_fz")
+    report = json.loads((out / "report.json").read_text())
+    assert set(report) >= {"verdict", "metrics", "params", "robot", "scenario"}
+    assert report["robot"]["urdf"] == "robots/comau_smart_six.urdf"
+    # recompute the IMU from joints.csv and the report alone, independently of the run's in-memory result
+    recomputed_robot = load_robot(
+        report["robot"]["name"], report["robot"]["sensor_mount_xyz"], report["robot"]["sensor_mount_rpy"]
+    )
+    q = table[:, 1:7]
+    velocity, acceleration = joint_derivatives(q, report["params"]["clik"]["period"])
+    again = virtual_imu_pinocchio(recomputed_robot, table[:, 0], q, velocity, acceleration)
+    np.testing.assert_allclose(again.specific_force[:, 0], imu["rep_fx"], atol=1e-6)
+    np.testing.assert_allclose(again.angular_rate[:, 2], imu["rep_wz"], atol=1e-8)
+
+
+def test_bad_params_exit_2_with_one_line(tmp_path, capsys):
+    data = params_to_dict(ParameterSet())
+    data["accel_washout"]["translation_x"]["order"] = 0
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    code = main(["run", "--scenario", "braking", "--params", str(path), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err.startswith("error: accel_washout.translation_x.order")
+    assert "\n" not in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["run", "--scenario", "nowhere", "--out", "x"], "nowhere"),
+        (["run", "--scenario", "missing.csv", "--out", "x"], "missing.csv"),
+        (["run", "--scenario", "braking", "--robot", "r2d2", "--out", "x"], "r2d2"),
+        (["run", "--scenario", "braking", "--mode", "sideways", "--out", "x"], "sideways"),
+    ],
+)
+def test_bad_input_exits_2(args, fragment, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and "Traceback" not in err and "\n" not in err
+
+
+def test_require_pass_exits_3_on_a_failing_verdict(tmp_path):
+    data = params_to_dict(ParameterSet())
+    data["scenario"]["duration"] = 12.0
+    data["thresholds"]["max_nrmse"] = 1e-6  # impossible
+    path = tmp_path / "strict.json"
+    path.write_text(json.dumps(data))
+    code = main(["run", "--scenario", "braking", "--params", str(path), "--out", str(tmp_path / "o"), "--quiet",
+                 "--require-pass"])
+    assert code == 3
+    assert (tmp_path / "o" / "report.json").exists()
+
+
+def test_listing_commands_and_console_script(capsys):
+    assert main(["scenarios"]) == 0
+    assert "braking" in capsys.readouterr().out
+    assert main(["robots"]) == 0
+    out = capsys.readouterr().out
+    assert "smart_six" in out and "ur5" in out
+    completed = subprocess.run([sys.executable, "-m", "pipeline.cli", "scenarios"], capture_output=True, text=True)
+    assert completed.returncode == 0 and "traction" in completed.stdout
