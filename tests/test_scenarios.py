@@ -1,0 +1,262 @@
+"""Consistency of the synthetic railway runs, checked against oracles independent of the generator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline import scenarios
+from pipeline.errors import InputError
+from pipeline.scenarios import GRAVITY, Vibration, make_scenario
+
+
+def rotation_matrices(attitude: np.ndarray) -> np.ndarray:
+    """R = Rz(ψ) Ry(θ) Rx(φ) built from explicit elementary matrices (N, 3, 3)."""
+    phi, theta, psi = attitude.T
+    n = len(phi)
+    one, zero = np.ones(n), np.zeros(n)
+    rx = np.stack([np.stack([one, zero, zero], -1),
+                   np.stack([zero, np.cos(phi), -np.sin(phi)], -1),
+                   np.stack([zero, np.sin(phi), np.cos(phi)], -1)], -2)
+    ry = np.stack([np.stack([np.cos(theta), zero, np.sin(theta)], -1),
+                   np.stack([zero, one, zero], -1),
+                   np.stack([-np.sin(theta), zero, np.cos(theta)], -1)], -2)
+    rz = np.stack([np.stack([np.cos(psi), -np.sin(psi), zero], -1),
+                   np.stack([np.sin(psi), np.cos(psi), zero], -1),
+                   np.stack([zero, zero, one], -1)], -2)
+    return rz @ ry @ rx
+
+
+def rodrigues(rotation_vector: np.ndarray) -> np.ndarray:
+    angle = float(np.linalg.norm(rotation_vector))
+    k = np.array([[0, -rotation_vector[2], rotation_vector[1]],
+                  [rotation_vector[2], 0, -rotation_vector[0]],
+                  [-rotation_vector[1], rotation_vector[0], 0]])
+    if angle < 1e-15:
+        return np.eye(3) + k
+    return np.eye(3) + math.sin(angle) / angle * k + (1 - math.cos(angle)) / angle**2 * k @ k
+
+
+@pytest.fixture(scope="module")
+def braking() -> scenarios.Scenario:
+    return make_scenario("braking", sample_rate=1000.0, seed=0)
+
+
+@pytest.fixture(scope="module")
+def braking_smooth() -> scenarios.Scenario:
+    """The braking run with the vibration switched off: pure track geometry + speed profile."""
+    original = Vibration.railway
+    Vibration.railway = staticmethod(lambda rng, irregularity_components=10: Vibration.none())  # type: ignore
+    try:
+        return make_scenario("braking", sample_rate=500.0, seed=0)
+    finally:
+        Vibration.railway = original  # type: ignore
+
+
+@pytest.fixture(scope="module")
+def traction() -> scenarios.Scenario:
+    return make_scenario("traction", sample_rate=500.0, seed=0)
+
+
+def test_names_and_unknown_name() -> None:
+    names = scenarios.scenario_names()
+    for required in ("braking", "traction", "standstill", "tilt-step", "tilt-step-y", "chirp", "service-hour"):
+        assert required in names
+    assert [n for n, _ in scenarios.describe_scenarios()] == list(names)
+    with pytest.raises(InputError, match="braking.*traction"):
+        make_scenario("brakeing")
+    with pytest.raises(InputError, match="sample_rate"):
+        make_scenario("braking", sample_rate=-5)
+
+
+def test_angular_rate_equals_attitude_derivative_on_so3(braking: scenarios.Scenario) -> None:
+    """ω^R from the generator vs vee(Rᵀ Ṙ) of the attitude truth (central differences) — an independent oracle."""
+    rotation = rotation_matrices(braking.attitude)
+    dt = braking.dt
+    r_dot = (rotation[2:] - rotation[:-2]) / (2 * dt)
+    skew = np.transpose(rotation[1:-1], (0, 2, 1)) @ r_dot
+    omega_numeric = np.column_stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]])
+    error = np.max(np.abs(omega_numeric - braking.angular_rate[1:-1]), axis=1)
+    # the roll rate steps where a clothoid meets a straight/arc (cant slope changes): central differences miss
+    # there, so allow a handful of such samples and require agreement everywhere else
+    jumps = np.max(np.abs(np.diff(braking.angular_rate, axis=0)), axis=1) > 5e-3
+    near_jump = np.convolve(jumps.astype(float), np.ones(3), mode="same")[: len(error)] > 0
+    assert near_jump.sum() < 100
+    assert np.max(error[~near_jump]) < 2e-5
+
+
+def test_integrating_angular_rate_on_so3_recovers_attitude(braking: scenarios.Scenario) -> None:
+    """Propagate R_{k+1} = R_k·exp(ω̄ dt) over 20 s and compare with the attitude truth (incl. cant, gradient)."""
+    rotation = rotation_matrices(braking.attitude[[0]])[0]
+    start, stop = 4000, 24000  # 4 s → 24 s: enters the canted left curve while braking
+    rotation = rotation_matrices(braking.attitude[[start]])[0]
+    omega = braking.angular_rate
+    for k in range(start, stop):
+        rotation = rotation @ rodrigues(0.5 * (omega[k] + omega[k + 1]) * braking.dt)
+    truth = rotation_matrices(braking.attitude[[stop]])[0]
+    error = rotation.T @ truth
+    angle = math.acos(min(1.0, (np.trace(error) - 1) / 2))
+    assert angle < 3e-5  # midpoint-rule propagation error over 20 000 steps
+    assert abs(braking.attitude[stop, 0] - braking.attitude[start, 0]) > 0.05  # it did roll into the curve
+
+
+def test_euler_rates_integrate_to_track_cant_and_gradient(braking_smooth: scenarios.Scenario) -> None:
+    """Invert E(φ, θ) numerically, integrate the Euler rates: cant −asin(150/1500) and gradient atan(0.012)."""
+    sc = braking_smooth
+    phi, theta, _ = sc.attitude.T
+    rates = np.empty_like(sc.angular_rate)
+    for k in range(sc.n):
+        c, s = math.cos(phi[k]), math.sin(phi[k])
+        ct, st = math.cos(theta[k]), math.sin(theta[k])
+        e = np.array([[1, 0, -st], [0, c, s * ct], [0, -s, c * ct]])
+        rates[k] = np.linalg.solve(e, sc.angular_rate[k])
+    integrated = sc.attitude[0] + np.concatenate(
+        [[np.zeros(3)], np.cumsum(0.5 * (rates[1:] + rates[:-1]) * sc.dt, axis=0)])
+    # trapezoidal integration over 60 s; the roll rate steps at clothoid ends cost O(step·dt) each
+    assert np.max(np.abs(integrated[:, :2] - sc.attitude[:, :2])) < 1e-4
+    cant = -math.asin(0.150 / 1.5)
+    assert np.min(integrated[:, 0]) == pytest.approx(cant, abs=1e-4)
+    assert np.max(integrated[:, 1]) == pytest.approx(math.atan(0.012), abs=1e-4)  # downhill: nose down, θ > 0
+    assert np.min(phi) == pytest.approx(cant, abs=1e-12)  # the stored truth is the track's cant exactly
+    assert np.max(theta) == pytest.approx(math.atan(0.012), abs=1e-12)
+    # yaw rate in the arc of the R = 600 m left curve equals v·κ
+    in_arc = np.abs(phi - cant) < 1e-12
+    assert in_arc.sum() > 1000
+    assert np.allclose(rates[in_arc, 2], sc.speed[in_arc] / 600.0, rtol=1e-9, atol=1e-12)
+
+
+def test_cant_partly_compensates_lateral_acceleration(braking_smooth: scenarios.Scenario) -> None:
+    sc = braking_smooth
+    in_arc = np.abs(sc.attitude[:, 0] + math.asin(0.1)) < 1e-12
+    centripetal = sc.speed[in_arc] ** 2 / 600.0
+    expected = centripetal * math.cos(math.asin(0.1)) - GRAVITY * 0.1 * math.cos(math.atan(0.012))
+    assert np.allclose(sc.specific_force[in_arc, 1], expected, atol=0.02)
+    assert np.all(sc.specific_force[in_arc, 1] < centripetal)
+    assert np.all(sc.angular_rate[in_arc, 2] > 0)  # left curve, yaw rate positive
+
+
+def test_specific_force_at_rest_is_rotated_gravity(braking: scenarios.Scenario) -> None:
+    stopped = np.flatnonzero((np.abs(braking.speed) < 1e-12) & (braking.t > 10))
+    assert stopped.size > 5000  # several seconds of standstill at the end
+    # skip 1 s after the stop: the C² speed spline rings (decaying ×0.27 per 10 ms knot) after the jerk step
+    at_rest = stopped[braking.t[stopped] > braking.t[stopped[0]] + 1.0]
+    rotation = rotation_matrices(braking.attitude[at_rest])
+    expected = np.transpose(rotation, (0, 2, 1)) @ np.array([0.0, 0.0, GRAVITY])
+    assert np.allclose(braking.specific_force[at_rest], expected, atol=1e-9)
+    assert np.all(braking.specific_force[at_rest, 0] < 0)  # standing on a downhill: f_x < 0
+    assert np.allclose(braking.angular_rate[at_rest], 0.0, atol=1e-12)
+
+
+def test_uphill_at_rest_reads_positive_fx(traction: scenarios.Scenario) -> None:
+    assert np.abs(traction.speed[:500]).max() < 1e-12
+    theta = traction.attitude[:500, 1]
+    assert theta == pytest.approx(-math.atan(0.01), abs=1e-3)  # uphill: nose up, θ < 0 (± static irregularity)
+    assert np.all(traction.specific_force[:500, 0] > 0.05)
+    expected = -GRAVITY * np.sin(theta)  # f_x = −g sin θ at rest
+    assert np.allclose(traction.specific_force[:500, 0], expected, atol=1e-9)
+
+
+def test_braking_fx_equals_commanded_deceleration_plus_grade(braking: scenarios.Scenario) -> None:
+    """Full adhesion window: f_x mean = −0.7 − g sin θ; also = mean(dv/dt) − g·mean(sin θ) from speed/attitude."""
+    window = (braking.t >= 7.0) & (braking.t <= 10.0)
+    fx = braking.specific_force[window, 0].mean()
+    grade = GRAVITY * math.sin(math.atan(0.012))
+    assert fx == pytest.approx(-0.7 - grade, abs=0.02)
+    acceleration = np.gradient(braking.speed, braking.dt)[window].mean()
+    assert acceleration == pytest.approx(-0.7, abs=0.01)
+    assert fx == pytest.approx(acceleration - GRAVITY * np.sin(braking.attitude[window, 1]).mean(), abs=0.01)
+
+
+def test_braking_and_traction_shape(braking: scenarios.Scenario, traction: scenarios.Scenario) -> None:
+    assert braking.speed[0] == pytest.approx(100 / 3.6)
+    assert braking.duration == pytest.approx(60.0)
+    assert traction.speed.max() >= 199.5 / 3.6
+    assert traction.speed[0] == 0.0
+    # degraded adhesion: WSP oscillation of a few tenths of m/s² in 1–3 Hz during braking in the low-μ patch
+    fx = braking.specific_force[:, 0]
+    spectrum = np.abs(np.fft.rfft(fx[15000:30000] - fx[15000:30000].mean()))
+    freqs = np.fft.rfftfreq(15000, braking.dt)
+    band = (freqs > 1.0) & (freqs < 3.2)
+    assert freqs[np.argmax(spectrum * (freqs > 0.5))] == pytest.approx(2.0, abs=1.2)
+    assert 2 * spectrum[band].max() / 15000 > 0.03
+    # vibration content above 10 Hz exists while moving
+    vertical = braking.specific_force[5000:9000, 2]
+    high = np.abs(np.fft.rfft(vertical - vertical.mean()))[np.fft.rfftfreq(4000, braking.dt) > 10]
+    assert high.max() > 1.0
+
+
+def test_uniform_sampling_and_duration_override() -> None:
+    sc = make_scenario("braking", sample_rate=250.0, duration=80.0)
+    assert sc.n == 80 * 250 + 1
+    assert np.allclose(np.diff(sc.t), 1 / 250, rtol=1e-12, atol=1e-12)
+    assert sc.sample_rate == pytest.approx(250.0)
+    assert np.abs(sc.speed[-1000:]).max() < 1e-9  # padded at rest
+    low = make_scenario("braking", sample_rate=50.0)
+    assert low.n == 60 * 50 + 1 and "resampled" in low.info
+
+
+def test_seed_determinism() -> None:
+    a = make_scenario("braking", sample_rate=200.0, seed=3)
+    b = make_scenario("braking", sample_rate=200.0, seed=3)
+    c = make_scenario("braking", sample_rate=200.0, seed=4)
+    assert a.digest() == b.digest()
+    assert a.digest() != c.digest()
+
+
+def test_standstill() -> None:
+    sc = make_scenario("standstill", sample_rate=100.0)
+    assert np.allclose(sc.specific_force, [0, 0, GRAVITY], atol=1e-12)
+    assert np.allclose(sc.angular_rate, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(("name", "axis"), [("tilt-step", 0), ("tilt-step-y", 1)])
+def test_tilt_steps(name: str, axis: int) -> None:
+    sc = make_scenario(name, sample_rate=100.0)
+    assert sc.duration == pytest.approx(40.0)
+    assert sc.attitude is None
+    step = sc.specific_force[:, axis]
+    assert np.all(step[sc.t < 2.0 - 1e-9] == 0.0) and np.all(step[sc.t >= 2.0] == 0.3)
+    assert np.all(sc.specific_force[:, 1 - axis] == 0.0)
+    assert np.all(sc.specific_force[:, 2] == GRAVITY)
+    assert np.all(sc.angular_rate == 0.0)
+
+
+def test_chirp_covers_band() -> None:
+    sc = make_scenario("chirp", sample_rate=200.0)
+    signals = [sc.specific_force[:, 0], sc.specific_force[:, 1], *sc.angular_rate.T]
+    peaks = [0.5, 0.5, 0.05, 0.05, 0.05]
+    freqs = np.fft.rfftfreq(sc.n, sc.dt)
+    lines = []
+    for x, peak in zip(signals, peaks, strict=True):
+        assert np.max(np.abs(x)) == pytest.approx(peak, rel=1e-9)
+        power = np.abs(np.fft.rfft(x)) ** 2
+        strong = freqs[power > 1e-3 * power.max()]
+        lines.append(set(np.round(strong[freqs[power > 1e-1 * power.max()].size > 0:], 3)))
+        assert strong.min() < 0.15 and strong.max() > 19.0
+        for low in 0.1 * 2.0 ** np.arange(7):  # every octave 0.1–12.8 Hz (up to 25.6) carries excitation
+            assert np.any((strong >= low) & (strong < 2 * low)), f"no excitation in [{low}, {2 * low}) Hz"
+        assert power[freqs > 25].sum() < 1e-4 * power.sum()
+    assert np.all(sc.specific_force[:, 2] == GRAVITY)
+
+
+def test_service_hour_reduced_duration() -> None:
+    sc = make_scenario("service-hour", sample_rate=500.0, duration=120.0)
+    assert sc.n == 120 * 500 + 1
+    assert np.abs(sc.speed[: 5 * 500]).max() < 1e-12  # starts with a dwell
+    assert sc.speed.max() > 100 / 3.6
+    assert sc.specific_force[:, 2].mean() == pytest.approx(GRAVITY, abs=0.1)
+    assert np.all(np.isfinite(sc.specific_force)) and np.all(np.isfinite(sc.angular_rate))
+
+
+def test_resample_keeps_band_and_constants() -> None:
+    sc = make_scenario("chirp", sample_rate=1000.0)
+    down = scenarios.resample(sc, 250.0)
+    assert down.sample_rate == pytest.approx(250.0)
+    assert np.allclose(down.specific_force[:, 2], GRAVITY, atol=1e-9)
+    # the content below 20 Hz survives the anti-alias filter
+    assert np.allclose(down.specific_force[:, 0], sc.specific_force[::4, 0][: down.n], atol=2e-3)
+    odd = scenarios.resample(sc, 333.3)  # irrational-ish ratio → low-pass + interpolation path
+    assert odd.n == int(60 * 333.3) + 1
+    assert np.allclose(odd.specific_force[:, 2], GRAVITY, atol=1e-6)
