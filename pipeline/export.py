@@ -25,21 +25,24 @@ IMU_COLUMNS = (
 )
 
 
-def _csv_text(header: list[str], columns: list[np.ndarray]) -> str:
+def _csv_text(header: list[str], columns: list[np.ndarray], fmt: str = "%.10g") -> str:
     table = np.column_stack(columns)
     if not np.all(np.isfinite(table)):
         raise ValueError("refusing to write non-finite values")  # the pipeline must never produce them
     buffer = io.StringIO()
     buffer.write(",".join(header) + "\n")
-    np.savetxt(buffer, table, delimiter=",", fmt="%.10g")
+    np.savetxt(buffer, table, delimiter=",", fmt=fmt)
     return buffer.getvalue()
 
 
 def joints_csv(result: Result) -> str:
-    """``t`` then ``q_<joint>`` and ``dq_<joint>`` for every joint, at the controller rate (rad, rad/s)."""
+    """``t`` then ``q_<joint>`` and ``dq_<joint>`` for every joint, at the controller rate (rad, rad/s).
+
+    Full double precision: the IMU is recomputed from second differences of q, which amplify rounding by 1/T².
+    """
     names = result.robot.joint_names
     header = ["t", *(f"q_{n}" for n in names), *(f"dq_{n}" for n in names)]
-    return _csv_text(header, [result.clik.t, result.clik.q, result.clik.dq])
+    return _csv_text(header, [result.clik.t, result.clik.q, result.clik.dq], fmt="%.17g")
 
 
 def imu_csv(result: Result) -> str:
