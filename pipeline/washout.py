@@ -63,13 +63,14 @@ TiltAxis = Literal["x", "y"]
 class AccelWashoutParams:
     """Accel-mode washout (translation high-pass + drift compensator + tilt coordination).
 
-    Defaults (tuned on a synthetic braking/traction-like input: ±1 m/s² sustained levels, 0.3 m/s² 1–3 Hz
-    wheel-slide cycles, 0.5–2 Hz carbody vibration): second-order high-passes (ζ = 1) at 0.3 Hz for x, y and
-    0.1 Hz for z, drift compensator at 0.1 Hz (ζ = 1), complementary split. A 1 m/s² step then moves the sensor
-    at most 0.09 m and returns it to P(0); on the synthetic run the peak displacement is 0.08 m, the tilt is
-    gravity's share of the low-frequency level (asin(1/9.81) = 5.9° per 1 m/s²) and the x/y specific-force
-    error is below 1e-3 m/s² RMS (0.2–10 Hz), against 0.1 m/s² for the classical split. The 0.2 rad tilt-angle
-    limit is a safety net that such inputs never reach; limits break the complementarity when they act.
+    Defaults (measured on ``braking`` and ``traction``, SMART SiX, 2 ms — see the issue note): second-order
+    high-passes at 0.8 Hz (ζ = 0.8) for x, y with the 1/f² tilt roll-off, 0.1 Hz (ζ = 1) for z, drift
+    compensator at 0.25 Hz (ζ = 1), complementary split. A 1 m/s² step then moves the sensor at most 0.10 m
+    and returns it to P(0); the tilt carries 5 % of a 5 Hz input and 1.3 % at 10 Hz (with roll-off 1 and
+    0.3 Hz / 0.1 Hz: 16 % and 8 %, which drove the SMART SiX wrist to its acceleration limit at 200 km/h).
+    On braking/traction the x/y NRMSE to 10 Hz is 0.1–0.8 %, peak displacement 0.07 m, tilt ≤ 6°. The classical
+    split leaves ~0.1 m/s² RMS of crossover error (0.2–10 Hz) where the complementary one leaves < 1e-3.
+    The 0.2 rad tilt-angle limit is a safety net; limits break the complementarity when they act.
 
     Attributes:
         translation_x, translation_y: high-pass on f_x, f_y (R frame).
@@ -80,18 +81,26 @@ class AccelWashoutParams:
         split: "complementary" (tilt = what translation does not carry) or "classical" (tilt = LP).
         tilt_rate_limit: max |φ̇|, |θ̇| in rad/s, or None for no limit.
         tilt_angle_limit: max |φ|, |θ| in rad, or None for no limit.
+        tilt_rolloff: high-frequency roll-off order of the complementary tilt channel (x, y). With the plain
+            product K·HP·HPd the complement 1 − K·HP·HPd falls only as 1/f, so the tilt carries ~16 % of a 5 Hz
+            input (0.3 Hz HP, 0.1 Hz drift) and the wrist sees large angular accelerations from track
+            vibration. ``2`` adds a zero to the translation high-pass, K·sⁿ → K·sⁿ + c·sⁿ⁻¹ with c the
+            sⁿ⁺¹ coefficient of the whole denominator, which cancels the 1/f term: the tilt then falls as 1/f²
+            while the position still returns to P(0) (H keeps a triple zero at s = 0). Needs a translation
+            order ≥ 2 (order 1 keeps roll-off 1). Ignored by the classical split.
     """
 
-    translation_x: FilterParams = FilterParams(order=2, cutoff_hz=0.3, damping=1.0)
-    translation_y: FilterParams = FilterParams(order=2, cutoff_hz=0.3, damping=1.0)
+    translation_x: FilterParams = FilterParams(order=2, cutoff_hz=0.8, damping=0.8)
+    translation_y: FilterParams = FilterParams(order=2, cutoff_hz=0.8, damping=0.8)
     translation_z: FilterParams = FilterParams(order=2, cutoff_hz=0.1, damping=1.0)
     tilt_x: FilterParams = FilterParams(order=2, cutoff_hz=0.5, damping=1.0)
     tilt_y: FilterParams = FilterParams(order=2, cutoff_hz=0.5, damping=1.0)
-    drift_cutoff_hz: float = Field(0.1, gt=0, le=100)
+    drift_cutoff_hz: float = Field(0.25, gt=0, le=100)
     drift_damping: float = Field(1.0, gt=0, le=5)
     split: Literal["complementary", "classical"] = "complementary"
     tilt_rate_limit: float | None = Field(None, gt=0, le=10)
     tilt_angle_limit: float | None = Field(0.2, gt=0, le=0.5)
+    tilt_rolloff: Literal[1, 2] = 2
 
 
 @frozen_params
@@ -153,9 +162,22 @@ def drift_tf(params: AccelWashoutParams) -> control.TransferFunction:
     return control.tf([1.0, 0.0, 0.0], control.tfdata(den)[0][0][0])
 
 
+def translation_highpass_tf(params: AccelWashoutParams, axis: Axis) -> control.TransferFunction:
+    """The translation channel's high-pass on f (R frame): K·HP, with the roll-off zero of ``tilt_rolloff``."""
+    block = _translation_params(params, axis)
+    base = filter_tf(block, "highpass")
+    if axis == "z" or params.split != "complementary" or params.tilt_rolloff == 1 or block.order < 2:
+        return base
+    num, den = (np.asarray(c[0][0], dtype=float) for c in control.tfdata(base))
+    total = np.polymul(den, np.asarray(control.tfdata(drift_tf(params))[1][0][0], dtype=float))
+    lead = np.zeros_like(num)
+    lead[-block.order] = total[1] / total[0]  # c·s^(n−1): cancels the s^(N−1) term of 1 − H
+    return control.tf(np.polyadd(num, lead), den)
+
+
 def translation_tf(params: AccelWashoutParams, axis: Axis) -> control.TransferFunction:
     """f → specific force reproduced by translation, K·HP·HPd (linearised: small tilt)."""
-    return filter_tf(_translation_params(params, axis), "highpass") * drift_tf(params)
+    return translation_highpass_tf(params, axis) * drift_tf(params)
 
 
 def tilt_tf(params: AccelWashoutParams, axis: TiltAxis) -> control.TransferFunction:
@@ -189,9 +211,7 @@ def displacement_tf(params: AccelWashoutParams, axis: Axis) -> control.TransferF
     """f → sensor position, m per m/s²: K·HP·HPd/s² = K·HP/(s² + 2ζ_d ω_d s + ω_d²) (linearised)."""
     omega = 2.0 * math.pi * params.drift_cutoff_hz
     den = second_order_den(omega, params.drift_damping)
-    return filter_tf(_translation_params(params, axis), "highpass") * control.tf(
-        [1.0], control.tfdata(den)[0][0][0]
-    )
+    return translation_highpass_tf(params, axis) * control.tf([1.0], control.tfdata(den)[0][0][0])
 
 
 # ------------------------------------------------------------------------------------------------------ result
@@ -389,7 +409,9 @@ def accel_washout(scenario: Scenario, params: AccelWashoutParams | None = None) 
     # Direct linear motion: per-axis high-pass in R.
     a_hp = np.empty_like(f_motion)
     for i, axis in enumerate("xyz"):
-        a_hp[i] = run_sos(filter_sos(getattr(params, f"translation_{axis}"), "highpass", fs), f_motion[i])
+        block = getattr(params, f"translation_{axis}")
+        highpass = discretize(translation_highpass_tf(params, axis), fs, prewarp_hz=block.cutoff_hz)
+        a_hp[i] = run_sos(highpass, f_motion[i])
     numerators, denominator = _drift_sections(params, fs)
 
     # Tilt coordination: the specific force gravity must supply.

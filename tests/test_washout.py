@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import control
 import numpy as np
 import pytest
 from scipy import signal
@@ -28,6 +29,7 @@ from pipeline.washout import (
     gyro_washout,
     ideal_specific_force,
     tilt_from_specific_force,
+    tilt_tf,
 )
 
 
@@ -131,10 +133,26 @@ def test_complementary_reproduces_random_input():
     np.testing.assert_allclose(total, ideal_specific_force(ref), atol=1e-9)
 
 
-def test_displacement_tf_returns_to_neutral():
-    params = AccelWashoutParams()
+@pytest.mark.parametrize("rolloff", [1, 2])
+def test_displacement_tf_returns_to_neutral(rolloff):
+    """A sustained specific force leaves no static displacement: zero DC gain and a step response back at 0."""
+    params = dataclasses.replace(AccelWashoutParams(), tilt_rolloff=rolloff)
     for axis in "xyz":
-        assert abs(evaluate_tf(displacement_tf(params, axis), [1e-6])[0]) < 1e-6
+        tf = displacement_tf(params, axis)
+        assert abs(evaluate_tf(tf, [0.0])[0]) < 1e-12
+        t = np.linspace(0.0, 300.0, 30001)
+        _, y = control.step_response(tf, t)
+        assert abs(y[-1]) < 1e-6 * np.abs(y).max()
+
+
+def test_second_order_tilt_rolloff():
+    """tilt_rolloff = 2 makes the complementary tilt fall as 1/f² (slope −40 dB/decade), 1 as 1/f."""
+    for rolloff, slope in ((1, -20.0), (2, -40.0)):
+        params = dataclasses.replace(AccelWashoutParams(), tilt_rolloff=rolloff)
+        gain = np.abs(evaluate_tf(tilt_tf(params, "x"), [50.0, 500.0]))
+        assert 20 * np.log10(gain[1] / gain[0]) == pytest.approx(slope, abs=1.0)
+        path = evaluate_tf(accel_path_tf(params, "x"), np.logspace(-2, 2, 50))
+        np.testing.assert_allclose(path, 1.0, atol=1e-9)
 
 
 # -------------------------------------------------------------------------------------------------------- limits
