@@ -2,7 +2,8 @@
 
 Signal metrics, per channel (fx, fy, fz, wx, wy, wz), reference (R) against reproduced (S):
 - band-limited RMS error and NRMSE: both signals zero-phase low-passed at the band edge (default 10 Hz),
-  the first and last ``trim`` seconds left out; NRMSE = RMS(error) / std(reference);
+  the first and last ``trim`` seconds left out; NRMSE = RMS(error) / std(reference); ``nrmse_band`` is the
+  same with both also high-passed at ``band_low_hz`` (the 0.2–10 Hz band, where the washout works hardest);
 - correlation of the band-limited signals;
 - H1 transfer estimate H = P_xy / P_xx (gain, phase) and magnitude-squared coherence over frequency (Welch);
 - reproduced bandwidth: the highest frequency up to which, starting from ``band_low_hz``, coherence ≥ 0.9 and
@@ -63,6 +64,7 @@ class ChannelMetrics:
     unit: str
     rms_error: float
     nrmse: float | None  # None when the reference has no variation to normalise by
+    nrmse_band: float | None  # the same with both signals band-passed to [band_low_hz, band_hz]
     correlation: float | None
     mean_coherence: float  # over [band_low_hz, band_hz]
     min_coherence: float
@@ -133,6 +135,21 @@ def band_limited(values: np.ndarray, params: MetricsParams, sample_rate: float) 
     return _lowpass(values, params.band_hz, sample_rate)
 
 
+def _highpass(values: np.ndarray, cutoff_hz: float, sample_rate: float) -> np.ndarray:
+    if cutoff_hz <= 0:
+        return values - values.mean(axis=0)
+    sos = signal.butter(4, cutoff_hz, btype="high", fs=sample_rate, output="sos")
+    return signal.sosfiltfilt(sos, values, axis=0)
+
+
+def _nrmse(reference: np.ndarray, reproduced: np.ndarray) -> tuple[float, float | None]:
+    """(RMS error, RMS error / std(reference)) — None when the reference does not vary."""
+    rms_error = float(np.sqrt(np.mean((reproduced - reference) ** 2)))
+    spread = float(np.std(reference))
+    scale = max(1e-9, 1e-6 * float(np.max(np.abs(reference))))
+    return rms_error, (rms_error / spread if spread > scale else None)
+
+
 def _trim_slice(n: int, sample_rate: float, trim: float) -> slice:
     cut = int(round(trim * sample_rate))
     if 2 * cut >= n - 8:
@@ -161,8 +178,11 @@ def signal_metrics(
     """Per-channel comparison of (M,6) reference and reproduced arrays [f, ω] sampled at ``sample_rate``."""
     ref_band = band_limited(reference, params, sample_rate)
     rep_band = band_limited(reproduced, params, sample_rate)
+    ref_pass = _highpass(ref_band, params.band_low_hz, sample_rate)
+    rep_pass = _highpass(rep_band, params.band_low_hz, sample_rate)
     keep = _trim_slice(reference.shape[0], sample_rate, params.trim)
     ref_band, rep_band = ref_band[keep], rep_band[keep]
+    ref_pass, rep_pass = ref_pass[keep], rep_pass[keep]
     ref_raw, rep_raw = reference[keep], reproduced[keep]
 
     nperseg = int(min(ref_raw.shape[0], max(16, round(params.segment * sample_rate))))
@@ -178,11 +198,10 @@ def signal_metrics(
 
     channels: dict[str, ChannelMetrics] = {}
     for i, name in enumerate(CHANNELS):
-        error = rep_band[:, i] - ref_band[:, i]
-        rms_error = float(np.sqrt(np.mean(error**2)))
+        rms_error, nrmse = _nrmse(ref_band[:, i], rep_band[:, i])
+        _, nrmse_band = _nrmse(ref_pass[:, i], rep_pass[:, i])
         spread = float(np.std(ref_band[:, i]))
         scale = max(1e-9, 1e-6 * float(np.max(np.abs(ref_band[:, i]))))
-        nrmse = rms_error / spread if spread > scale else None
         rep_spread = float(np.std(rep_band[:, i]))
         correlation = (
             float(np.corrcoef(ref_band[:, i], rep_band[:, i])[0, 1]) if spread > scale and rep_spread > 0 else None
@@ -193,6 +212,7 @@ def signal_metrics(
             unit=CHANNEL_UNITS[name],
             rms_error=rms_error,
             nrmse=nrmse,
+            nrmse_band=nrmse_band,
             correlation=correlation,
             mean_coherence=float(np.mean(coh)),
             min_coherence=float(np.min(coh)),
@@ -255,9 +275,13 @@ def verdict(
     for name in MODE_CHANNELS[mode]:
         metric = channels[name]
         if metric.nrmse is None:
-            warnings.append(f"{name}: the reference does not vary, NRMSE not defined (RMS error {metric.rms_error:.3g})")
+            warnings.append(f"{name}: the reference does not vary, NRMSE undefined (RMS error {metric.rms_error:.3g})")
         elif metric.nrmse > thresholds.max_nrmse:
             failures.append(f"{name}: NRMSE {100 * metric.nrmse:.1f} % above {100 * thresholds.max_nrmse:.1f} %")
+        if metric.nrmse_band is not None and metric.nrmse_band > thresholds.max_nrmse:
+            failures.append(
+                f"{name}: NRMSE over {band} {100 * metric.nrmse_band:.1f} % above {100 * thresholds.max_nrmse:.1f} %"
+            )
         if metric.nrmse is not None and metric.mean_coherence < thresholds.min_coherence:
             failures.append(
                 f"{name}: mean coherence {metric.mean_coherence:.3f} over {band} below {thresholds.min_coherence:.2f}"

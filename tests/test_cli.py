@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from pipeline.cli import main
-from pipeline.imu import virtual_imu_pinocchio, joint_derivatives
+from pipeline.imu import joint_derivatives, virtual_imu_pinocchio
 from pipeline.params import ParameterSet, params_to_dict
 from pipeline.robots import load_robot
 

@@ -1,0 +1,115 @@
+"""Metrics against closed forms: NRMSE of a scaled copy, H1 of a known filter, coherence with noise,
+bandwidth of a Butterworth low-pass, verdict wording."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from pipeline.metrics import (
+    CHANNELS,
+    JointMetrics,
+    MetricsParams,
+    Thresholds,
+    signal_metrics,
+    verdict,
+)
+
+RATE = 500.0
+
+
+def _broadband(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    white = rng.normal(size=(n, 6))
+    sos = signal.butter(2, 40.0, fs=RATE, output="sos")  # energy well past 10 Hz
+    return signal.sosfilt(sos, white, axis=0)
+
+
+def test_nrmse_of_a_scaled_copy_is_the_scale_error():
+    reference = _broadband(60 * int(RATE))
+    channels, _ = signal_metrics(reference, 1.05 * reference, RATE, MetricsParams())
+    for name in CHANNELS:
+        assert channels[name].nrmse == pytest.approx(0.05, rel=1e-4)  # RMS(error) over std: the mean is ~0
+        assert channels[name].nrmse_band == pytest.approx(0.05, rel=1e-4)  # RMS vs std of a zero-mean-ish signal
+        assert channels[name].correlation == pytest.approx(1.0, abs=1e-12)
+        assert channels[name].mean_coherence == pytest.approx(1.0, abs=1e-9)
+
+
+def test_h1_estimate_matches_the_analytic_response_of_a_known_filter():
+    reference = _broadband(120 * int(RATE), seed=1)
+    b, a = signal.butter(2, 5.0, fs=RATE)  # reproduced = 5 Hz low-pass of the reference
+    reproduced = signal.lfilter(b, a, reference, axis=0)
+    _, spectra = signal_metrics(reference, reproduced, RATE, MetricsParams(segment=4.0))
+    frequency = spectra.frequency
+    _, expected = signal.freqz(b, a, worN=frequency, fs=RATE)
+    band = (frequency > 0.5) & (frequency < 20)
+    np.testing.assert_allclose(spectra.gain[0, band], np.abs(expected[band]), rtol=0.03)
+    np.testing.assert_allclose(spectra.phase[0, band], np.angle(expected[band]), atol=0.05)
+
+
+def test_coherence_follows_the_signal_to_noise_ratio():
+    """Independent white noise of variance σ² added to a white reference of variance 1: γ² = 1/(1 + σ²)."""
+    rng = np.random.default_rng(2)
+    n = 200 * int(RATE)
+    reference = rng.normal(size=(n, 6))
+    reproduced = reference + rng.normal(scale=1.0, size=(n, 6))
+    _, spectra = signal_metrics(reference, reproduced, RATE, MetricsParams(segment=2.0))
+    band = (spectra.frequency > 1) & (spectra.frequency < 100)
+    assert np.mean(spectra.coherence[:, band]) == pytest.approx(0.5, abs=0.02)
+
+
+def test_reproduced_bandwidth_of_a_butterworth_low_pass():
+    """A zero-phase Butterworth low-pass |H| = 1/(1 + (f/fc)^2n) falls by 1 dB at f = fc·(10^0.05 − 1)^(1/2n)."""
+    reference = _broadband(120 * int(RATE), seed=3)
+    cutoff, order = 8.0, 4
+    sos = signal.butter(order, cutoff, fs=RATE, output="sos")
+    reproduced = signal.sosfiltfilt(sos, reference, axis=0)  # zero phase: only the gain matters
+    params = MetricsParams(segment=10.0, band_hz=20.0)
+    channels, _ = signal_metrics(reference, reproduced, 1.0 * RATE, params)
+    # forward-backward filtering squares the magnitude: |H_ff| = 1/(1 + (f/fc)^2n), which is −1 dB where
+    # 1 + (f/fc)^2n = 10^(1/20)
+    expected = cutoff * (10**0.05 - 1) ** (1 / (2 * order))
+    for name in CHANNELS:
+        assert channels[name].bandwidth_hz == pytest.approx(expected, abs=0.25)
+
+
+def test_constant_reference_has_no_nrmse():
+    reference = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], (20 * int(RATE), 1))
+    channels, _ = signal_metrics(reference, reference + 1e-3, RATE, MetricsParams())
+    assert channels["fz"].nrmse is None
+    assert channels["fz"].rms_error == pytest.approx(1e-3, rel=1e-6)
+
+
+def _joints(**changes) -> JointMetrics:
+    values = dict(
+        joint_names=tuple(f"joint_{i}" for i in range(1, 7)),
+        margin=(0.5,) * 6,
+        peak_speed_ratio=(0.1,) * 6,
+        peak_speed_time=(1.0,) * 6,
+        peak_acceleration_ratio=(0.1,) * 6,
+        peak_acceleration_time=(1.0,) * 6,
+        min_manipulability=0.3,
+        max_position_error=1e-5,
+        max_orientation_error=1e-5,
+    )
+    values.update(changes)
+    return JointMetrics(**values)
+
+
+def test_verdict_speaks_plainly():
+    reference = _broadband(30 * int(RATE), seed=4)
+    channels, _ = signal_metrics(reference, reference, RATE, MetricsParams())
+    passed = verdict("accel", channels, _joints(), Thresholds(), MetricsParams())
+    assert passed.passed and not passed.failures
+    speeds = (0.1, 0.1, 0.1, 0.1, 0.97, 0.1)
+    times = (1.0, 1.0, 1.0, 1.0, 41.3, 1.0)
+    failed = verdict(
+        "accel", channels, _joints(peak_speed_ratio=speeds, peak_speed_time=times), Thresholds(), MetricsParams()
+    )
+    assert not failed.passed
+    assert "joint 5 (joint_5) reaches 97 % of its speed limit at 41.3 s" in failed.failures
+    noisy = reference + np.random.default_rng(5).normal(scale=0.5 * reference.std(), size=reference.shape)
+    channels, _ = signal_metrics(reference, noisy, RATE, MetricsParams())
+    judged = verdict("gyro", channels, _joints(), Thresholds(), MetricsParams())
+    assert any(f.startswith("wx: NRMSE") for f in judged.failures)
