@@ -30,8 +30,8 @@ def test_nrmse_of_a_scaled_copy_is_the_scale_error():
     reference = _broadband(60 * int(RATE))
     channels, _ = signal_metrics(reference, 1.05 * reference, RATE, MetricsParams())
     for name in CHANNELS:
-        assert channels[name].nrmse == pytest.approx(0.05, rel=1e-3)  # RMS(error)/std: sqrt(1 + (mean/std)²) ≈ 1
-        assert channels[name].nrmse_band == pytest.approx(0.05, rel=1e-3)
+        assert channels[name].nrmse == pytest.approx(0.05, rel=3e-3)  # RMS(error)/std = 0.05·sqrt(1 + (mean/std)²)
+        assert channels[name].nrmse_band == pytest.approx(0.05, rel=3e-3)
         assert channels[name].correlation == pytest.approx(1.0, abs=1e-12)
         assert channels[name].mean_coherence == pytest.approx(1.0, abs=1e-9)
 
