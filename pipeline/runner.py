@@ -56,6 +56,32 @@ class Result:
         return np.hstack([self.imu.specific_force, self.imu.angular_rate])
 
 
+def motion_warnings(motion: MotionReference, params: ParameterSet) -> list[str]:
+    """Plain-words notes when a washout limit shaped the motion (the error then shows in the metrics)."""
+    notes: list[str] = []
+    if motion.mode != "accel":
+        return notes
+    washout = params.accel_washout
+    tilt = np.abs(motion.euler[:, :2])
+    if washout.tilt_angle_limit is not None:
+        held = np.flatnonzero(tilt.max(axis=1) >= washout.tilt_angle_limit * (1.0 - 1e-9))
+        if held.size:
+            notes.append(
+                f"tilt held at its {np.degrees(washout.tilt_angle_limit):.1f}° limit from {motion.t[held[0]]:.2f} s "
+                f"({held.size * float(motion.t[1] - motion.t[0]):.1f} s in all): the sustained specific force needs "
+                "more tilt; raise accel_washout.tilt_angle_limit or accept the error"
+            )
+    if washout.tilt_rate_limit is not None:
+        rate = np.abs(np.diff(motion.euler[:, :2], axis=0)).max(axis=1) / float(motion.t[1] - motion.t[0])
+        held = np.flatnonzero(rate >= washout.tilt_rate_limit * (1.0 - 1e-6))
+        if held.size:
+            notes.append(
+                f"tilt rate held at its {np.degrees(washout.tilt_rate_limit):.1f}°/s limit from "
+                f"{motion.t[held[0]]:.2f} s: tilt lags the low-frequency specific force"
+            )
+    return notes
+
+
 def scenario_from_params(params: ParameterSet) -> Scenario:
     """The built-in run or CSV file named by ``params.scenario``."""
     spec = params.scenario
@@ -184,14 +210,18 @@ class StagedPipeline:
                     "out of the robot's reach or through a singularity; soften the washout or change the neutral pose"
                 )
             failures += [f"{event.describe()}" for event in clik.events if event.kind == "position"]
-            warnings = [event.describe() for event in clik.events if event.kind != "position"]
+            warnings = motion_warnings(motion, params)
+            warnings += [event.describe() for event in clik.events if event.kind != "position"]
             judged = verdict(
                 params.mode, channels, joints, params.thresholds, params.metrics, tuple(failures), tuple(warnings)
             )
             return reference, MetricsResult(params.mode, channels, spectra, joints, judged)
 
         reference, metrics = self._stage(
-            "metrics", (imu, scenario, params.metrics, params.thresholds, params.mode), compute_metrics, timings
+            "metrics",
+            (imu, scenario, motion, params.metrics, params.thresholds, params.mode),
+            compute_metrics,
+            timings,
         )
         return Result(
             params=params,
