@@ -53,7 +53,8 @@ class ClikParams:
     gradient_step: float = Field(1e-6, gt=0, le=1e-2)  # Δq of eq. (14), rad
     yaw_return_gain: float = Field(2.0, ge=0, le=1000)  # k_ψ, 1/s (accel mode, manipulability variant)
     position_return_gain: float = Field(2.0, ge=0, le=1000)  # k_p0, 1/s (gyro mode, manipulability variant)
-    backend: Literal["fast", "pinocchio"] = "pinocchio"  # compiled serial-chain step or pinocchio reference
+    feedforward: Literal["step", "instant"] = "step"  # see task_reference
+    backend: Literal["fast", "pinocchio"] = "fast"  # compiled serial-chain step or pinocchio reference
 
     def __post_init__(self) -> None:
         for name in ("position_gain", "orientation_gain"):
@@ -123,11 +124,18 @@ def task_reference(
     mode: Literal["accel", "gyro"],
     neutral: pin.SE3,
     period: float,
+    feedforward: Literal["step", "instant"] = "step",
 ) -> TaskReference:
     """Resample a washout motion onto the controller grid and place it at the robot's neutral sensor pose.
 
     Positions and velocities are interpolated linearly, attitudes by spherical linear interpolation. The
     desired attitude is R_d = R_ref · R₀ (R₀ the neutral sensor attitude, identity for a world-aligned mount).
+
+    ``feedforward`` sets the velocities eq. (3) feeds forward over the Euler step [t_k, t_k + T]:
+    ``"instant"`` — ṗ_d(t_k), ω_d(t_k) as written in the paper; the step then lags the reference by T/2
+    (a 1 ms delay at 2 ms is 3.6° of phase at 10 Hz, ~1 % of NRMSE on the gyro runs); ``"step"`` (default) —
+    the exact increments (p_d(t_{k+1}) − p_d(t_k))/T and log(R_d(t_{k+1}) R_d(t_k)ᵀ)/T, so that an Euler step
+    with zero error lands on the next reference sample (up to the linearisation of J).
     """
     t0, t1 = float(motion_t[0]), float(motion_t[-1])
     steps = int(np.floor((t1 - t0) / period + 1e-9)) + 1
@@ -145,7 +153,13 @@ def task_reference(
         rot = Slerp(motion_t, Rotation.from_matrix(rotation))(t).as_matrix()
     rot = rot @ neutral.rotation
     position = interp(displacement) + neutral.translation
-    out = TaskReference(t, position, interp(velocity), rot, interp(angular_velocity), mode)
+    velocity_ff = interp(velocity)
+    angular_ff = interp(angular_velocity)
+    if feedforward == "step" and steps > 1:
+        velocity_ff[:-1] = np.diff(position, axis=0) / period
+        increments = Rotation.from_matrix(rot[1:] @ np.transpose(rot[:-1], (0, 2, 1)))
+        angular_ff[:-1] = increments.as_rotvec() / period
+    out = TaskReference(t, position, velocity_ff, rot, angular_ff, mode)
     _freeze(out.t, out.position, out.velocity, out.rotation, out.angular_velocity)
     return out
 

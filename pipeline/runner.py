@@ -171,6 +171,7 @@ class StagedPipeline:
                 motion.mode,
                 neutral,
                 params.clik.period,
+                params.clik.feedforward,
             )
             return task, run_clik(robot, task, params.clik, progress=report("clik"))
 
