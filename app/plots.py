@@ -1,0 +1,161 @@
+"""uPlot data builders: pure functions from a pipeline result (or parameters) to arrays (no viser imports).
+
+Every builder returns ``(data, labels)``: a tuple of 1-D float arrays — x first — ready for
+``GuiUplotHandle.data``, and the series labels. Long series are decimated with a min/max envelope so that
+every plot stays below :data:`MAX_POINTS` points per series and narrow peaks survive.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import control
+import numpy as np
+
+from pipeline.metrics import CHANNEL_UNITS, CHANNELS
+from pipeline.washout import AccelWashoutParams, accel_path_tf, drift_tf, tilt_tf, translation_tf
+
+MAX_POINTS = 4000
+"""Points per series after decimation (two per bin: the bin's minimum and maximum)."""
+
+BODE_HZ = np.logspace(-2.5, math.log10(50.0), 400)
+"""Frequency grid of the Bode plots, Hz."""
+
+PlotData = tuple[tuple[np.ndarray, ...], tuple[str, ...]]
+
+
+def minmax_decimate(x: np.ndarray, ys: Sequence[np.ndarray], max_points: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
+    """Envelope decimation: per bin of samples keep each series' min and max, in the order they occur.
+
+    The shared x of a bin's two points are the bin's first and last sample times, so every series keeps its
+    peaks (a spike one sample wide still shows) and the x axis stays sorted.
+    """
+    x = np.asarray(x, dtype=float)
+    columns = [np.asarray(y, dtype=float) for y in ys]
+    n = x.shape[0]
+    if n <= max_points:
+        return (x, *columns)
+    bins = max(1, max_points // 2)
+    size = int(math.ceil(n / bins))
+    bins = int(math.ceil(n / size))
+    pad = bins * size - n
+    edges = np.arange(bins) * size
+    last = np.minimum(edges + size - 1, n - 1)
+    x_out = np.empty(2 * bins)
+    x_out[0::2] = x[edges]
+    x_out[1::2] = x[last]
+    out = [x_out]
+    for y in columns:
+        padded = np.concatenate([y, np.full(pad, y[-1])]).reshape(bins, size)
+        i_min = padded.argmin(axis=1)
+        i_max = padded.argmax(axis=1)
+        lo = padded[np.arange(bins), i_min]
+        hi = padded[np.arange(bins), i_max]
+        first = np.where(i_min <= i_max, lo, hi)
+        second = np.where(i_min <= i_max, hi, lo)
+        y_out = np.empty(2 * bins)
+        y_out[0::2] = first
+        y_out[1::2] = second
+        out.append(y_out)
+    return tuple(out)
+
+
+def channel_data(t: np.ndarray, reference: np.ndarray, reproduced: np.ndarray, index: int) -> PlotData:
+    """Channel ``index`` (0..5: fx fy fz wx wy wz) over time: reference, reproduced, error."""
+    ref = reference[:, index]
+    rep = reproduced[:, index]
+    unit = CHANNEL_UNITS[CHANNELS[index]]
+    labels = ("t (s)", f"reference ({unit})", f"reproduced ({unit})", f"error ({unit})")
+    return minmax_decimate(t, [ref, rep, rep - ref]), labels
+
+
+def _frequency_response(system: control.TransferFunction, hz: np.ndarray) -> np.ndarray:
+    num, den = (np.asarray(c[0][0], dtype=float) for c in control.tfdata(system))
+    s = 2j * np.pi * hz
+    return np.polyval(num, s) / np.polyval(den, s)
+
+
+def _db(response: np.ndarray) -> np.ndarray:
+    return 20.0 * np.log10(np.maximum(np.abs(response), 1e-12))
+
+
+def _phase_deg(response: np.ndarray) -> np.ndarray:
+    return np.degrees(np.unwrap(np.angle(response)))
+
+
+BODE_LABELS = (
+    "f (Hz)",
+    "translation x",
+    "translation y",
+    "translation z",
+    "tilt x",
+    "tilt y",
+    "drift comp.",
+    "path x (transl.+tilt)",
+    "path y (transl.+tilt)",
+)
+
+
+def bode_responses(params: AccelWashoutParams, hz: np.ndarray = BODE_HZ) -> list[np.ndarray]:
+    """Complex responses of every block and of the whole accel-mode path, in the order of :data:`BODE_LABELS`."""
+    systems = [
+        translation_tf(params, "x"),
+        translation_tf(params, "y"),
+        translation_tf(params, "z"),
+        tilt_tf(params, "x"),
+        tilt_tf(params, "y"),
+        drift_tf(params),
+        accel_path_tf(params, "x"),
+        accel_path_tf(params, "y"),
+    ]
+    return [_frequency_response(system, hz) for system in systems]
+
+
+def bode_data(params: AccelWashoutParams, hz: np.ndarray = BODE_HZ) -> tuple[PlotData, PlotData]:
+    """(magnitude in dB, phase in degrees) of every washout block and of the accel-mode path."""
+    responses = bode_responses(params, hz)
+    magnitude = (hz, *(_db(r) for r in responses))
+    phase = (hz, *(_phase_deg(r) for r in responses))
+    return (magnitude, BODE_LABELS), (phase, BODE_LABELS)
+
+
+def spectra_data(
+    frequency: np.ndarray, gain: np.ndarray, coherence: np.ndarray, channels: Sequence[int], band_hz: float
+) -> PlotData:
+    """Measured |H| (linear) and coherence of the judged ``channels`` over frequency, plus a step at ``band_hz``
+    (1 inside the judged band, 0 above) that marks the band edge."""
+    keep = frequency > 0
+    f = frequency[keep]
+    columns: list[np.ndarray] = []
+    labels = ["f (Hz)"]
+    for index in channels:
+        columns.append(np.nan_to_num(gain[index, keep], nan=0.0, posinf=0.0))
+        labels.append(f"|H| {CHANNELS[index]}")
+    for index in channels:
+        columns.append(np.nan_to_num(coherence[index, keep], nan=0.0))
+        labels.append(f"coherence {CHANNELS[index]}")
+    columns.append(np.where(f <= band_hz, 1.0, 0.0))
+    labels.append(f"{band_hz:g} Hz band")
+    return minmax_decimate(f, columns), tuple(labels)
+
+
+def joint_position_data(
+    t: np.ndarray, q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, names: Sequence[str]
+) -> PlotData:
+    """Joint positions as a fraction of their range: −1 and +1 are the limits, 0 the middle."""
+    middle = 0.5 * (q_max + q_min)
+    half = np.maximum(0.5 * (q_max - q_min), 1e-9)
+    scaled = (q - middle) / half
+    limit = np.ones_like(t)
+    columns = [scaled[:, i] for i in range(q.shape[1])] + [limit, -limit]
+    labels = ("t (s)", *names, "upper limit", "lower limit")
+    return minmax_decimate(t, columns), labels
+
+
+def joint_speed_data(t: np.ndarray, dq: np.ndarray, v_max: np.ndarray, names: Sequence[str]) -> PlotData:
+    """|q̇| / speed limit per joint (1 = the limit)."""
+    ratio = np.abs(dq) / np.maximum(v_max, 1e-9)
+    columns = [ratio[:, i] for i in range(dq.shape[1])] + [np.ones_like(t)]
+    labels = ("t (s)", *names, "limit")
+    return minmax_decimate(t, columns), labels

@@ -1,0 +1,162 @@
+"""The 3-D view: the arm replaying the computed joint trajectory, the sensor frame, the target frame, the path.
+
+Joints are mapped by name (``robot.joint_names`` ↔ the URDF's actuated joints), never by position.
+:class:`Playback` is one server-wide clock (play / pause / scrub / speed) that every browser sees.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+import viser
+from scipy.spatial.transform import Rotation
+from viser.extras import ViserUrdf
+
+from pipeline.robots import load_display_urdf
+from pipeline.runner import Result
+
+NEAR_LIMIT_RAD = float(np.radians(5.0))
+"""A joint closer than this to a position limit is flagged."""
+
+PATH_SEGMENTS = 2000
+
+
+def wxyz_from_matrices(rotations: np.ndarray) -> np.ndarray:
+    """(N,3,3) rotation matrices → (N,4) quaternions w, x, y, z."""
+    xyzw = Rotation.from_matrix(rotations).as_quat()
+    return np.concatenate([xyzw[..., 3:], xyzw[..., :3]], axis=-1)
+
+
+def joint_index_map(urdf_joint_names: tuple[str, ...], robot_joint_names: tuple[str, ...]) -> np.ndarray:
+    """Indices into the robot's q for each URDF actuated joint (by name)."""
+    missing = [name for name in urdf_joint_names if name not in robot_joint_names]
+    if missing:
+        raise ValueError(f"URDF joints {missing} are not in the kinematic model {robot_joint_names}")
+    return np.array([robot_joint_names.index(name) for name in urdf_joint_names], dtype=int)
+
+
+def near_limit_joints(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, names: tuple[str, ...]) -> list[str]:
+    """Names and margins of the joints within :data:`NEAR_LIMIT_RAD` of a limit at configuration ``q``."""
+    margin = np.minimum(q - q_min, q_max - q)
+    return [f"{names[i]} {np.degrees(margin[i]):.1f}° from its limit" for i in np.flatnonzero(margin < NEAR_LIMIT_RAD)]
+
+
+class ArmView:
+    """Robot, sensor frame, target frame and sensor path in the scene, posed at one sample of a result."""
+
+    def __init__(self, server: viser.ViserServer) -> None:
+        self.server = server
+        self._urdf: ViserUrdf | None = None
+        self._robot_name: str | None = None
+        self._index_map = np.arange(6)
+        self._result: Result | None = None
+        server.scene.add_grid("/grid", width=3.0, height=3.0, cell_size=0.1, position=(0.5, 0.0, 0.0))
+        self.sensor = server.scene.add_frame("/sensor", axes_length=0.12, axes_radius=0.006)
+        self.target = server.scene.add_frame(
+            "/target", axes_length=0.08, axes_radius=0.003, origin_color=(255, 0, 255)
+        )
+        self.warning = server.scene.add_label("/sensor/warning", "", position=(0.0, 0.0, 0.15), visible=False)
+        self.path: viser.LineSegmentsHandle | None = None
+
+    def show(self, result: Result) -> None:
+        """Display ``result`` (reloading the arm only when the robot changed)."""
+        spec = result.robot.spec
+        if spec.name != self._robot_name:
+            if self._urdf is not None:
+                self._urdf.remove()
+            self._urdf = ViserUrdf(self.server, load_display_urdf(spec), root_node_name="/robot")
+            self._index_map = joint_index_map(self._urdf.get_actuated_joint_names(), result.robot.joint_names)
+            self._robot_name = spec.name
+        self._result = result
+        points = minmax_path(result.imu.sensor_position)
+        self.path = self.server.scene.add_line_segments(
+            "/sensor_path",
+            points=np.stack([points[:-1], points[1:]], axis=1).astype(np.float32),
+            colors=(255, 140, 0),
+            thickness=2.0,
+            thickness_units="screen",
+        )
+
+    @property
+    def samples(self) -> int:
+        return 0 if self._result is None else int(self._result.clik.t.shape[0])
+
+    def set_time(self, t: float) -> list[str]:
+        """Pose everything at time ``t`` (s); return the near-limit warnings at that instant."""
+        result = self._result
+        if result is None or self._urdf is None:
+            return []
+        times = result.clik.t
+        k = int(np.clip(np.searchsorted(times, t), 0, times.shape[0] - 1))
+        q = result.clik.q[k]
+        flagged = near_limit_joints(q, result.robot.q_min, result.robot.q_max, result.robot.joint_names)
+        with self.server.atomic():
+            self._urdf.update_cfg(q[self._index_map])
+            self.sensor.position = result.imu.sensor_position[k]
+            self.sensor.wxyz = wxyz_from_matrices(result.imu.sensor_rotation[k])
+            self.target.position = result.task.position[k]
+            self.target.wxyz = wxyz_from_matrices(result.task.rotation[k])
+            self.warning.text = "⚠ " + "; ".join(flagged) if flagged else ""
+            self.warning.visible = bool(flagged)
+        return flagged
+
+
+def minmax_path(points: np.ndarray, max_points: int = PATH_SEGMENTS) -> np.ndarray:
+    """Every k-th point of a path (last point kept) so that at most ``max_points`` remain."""
+    step = max(1, int(np.ceil(points.shape[0] / max_points)))
+    out = points[::step]
+    if out.shape[0] < 2 or not np.array_equal(out[-1], points[-1]):
+        out = np.vstack([out, points[-1:]])
+    return out
+
+
+class Playback:
+    """Server-wide playback clock driving :class:`ArmView` at about ``fps`` frames per second."""
+
+    def __init__(self, view: ArmView, on_frame: Callable[[float, list[str]], None], fps: float = 30.0) -> None:
+        self.view = view
+        self.on_frame = on_frame
+        self.fps = fps
+        self.playing = False
+        self.speed = 1.0
+        self.duration = 0.0
+        self._time = 0.0
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="playback", daemon=True)
+        self._thread.start()
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def seek(self, t: float) -> None:
+        """Jump to ``t`` (s) and show that frame."""
+        with self._lock:
+            self._time = float(np.clip(t, 0.0, self.duration))
+        self._show()
+
+    def _show(self) -> None:
+        flagged = self.view.set_time(self._time)
+        self.on_frame(self._time, flagged)
+
+    def _loop(self) -> None:
+        last = time.perf_counter()
+        while not self._stop.wait(1.0 / self.fps):
+            now = time.perf_counter()
+            elapsed, last = now - last, now
+            if not self.playing or self.duration <= 0:
+                continue
+            with self._lock:
+                self._time = (self._time + elapsed * self.speed) % self.duration
+            try:
+                self._show()
+            except Exception:  # a scene glitch must not stop the clock
+                pass
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)

@@ -1,0 +1,131 @@
+"""Saved sessions: a parameter set with the evidence that it works (no GUI imports).
+
+A session file ``sessions/<name>.json`` holds everything :func:`pipeline.export.report_dict` reports — the
+parameters, the metrics, the verdict, the scenario (name and SHA-256 digest), the robot and the software
+version — plus ``kind``, ``name``, ``draft`` and ``saved_at``.
+
+Only a parameter set whose verdict passes can be exported as validated. One that fails can still be kept as a
+*draft*: it is written to ``sessions/<name>.draft.json`` with ``"draft": true``, so a draft can never be
+mistaken for (or overwrite) a validated set. Writes are atomic, and names are sanitised so that no file ever
+leaves the sessions folder.
+
+``load_params`` reads a session too (it uses its ``params`` entry), so ``workbench serve --params
+sessions/<name>.json`` starts from a saved session.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import re
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .errors import ParameterError
+from .fileio import atomic_write_text
+from .params import ParameterSet, params_from_dict, save_params
+
+if TYPE_CHECKING:
+    from .runner import Result
+
+SESSIONS_DIR = Path(__file__).resolve().parents[1] / "sessions"
+SESSION_KIND = "washout-workbench session"
+MAX_NAME_LENGTH = 64
+
+
+def sanitize_session_name(name: str) -> str:
+    """A safe file stem: letters, digits, ``-``, ``_`` and inner dots; no path separators, no leading dot."""
+    if not isinstance(name, str):
+        raise ParameterError(f"session name: expected text, got {type(name).__name__}")
+    stem = name.strip()
+    for suffix in (".json", ".draft"):
+        if stem.lower().endswith(suffix):
+            stem = stem[: -len(suffix)]
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", stem)
+    stem = re.sub(r"\.{2,}", "_", stem).strip("._-")
+    stem = re.sub(r"_+", "_", stem)[:MAX_NAME_LENGTH].strip("._-")
+    if not stem:
+        raise ParameterError(f"session name: {name!r} has no usable characters; use letters, digits, - or _")
+    return stem
+
+
+def session_path(name: str, *, draft: bool = False, directory: str | os.PathLike[str] = SESSIONS_DIR) -> Path:
+    """Where the session ``name`` is (or would be) saved; always directly inside ``directory``."""
+    folder = Path(directory).resolve()
+    path = folder / f"{sanitize_session_name(name)}{'.draft' if draft else ''}.json"
+    if path.parent != folder:  # cannot happen after sanitising; kept as a guard
+        raise ParameterError(f"session name: {name!r} would leave {folder}; choose a plain name")
+    return path
+
+
+def session_dict(result: Result, name: str, *, draft: bool = False) -> dict[str, Any]:
+    """The JSON content of a session for ``result``."""
+    from .export import report_dict
+
+    report = report_dict(result)
+    report.pop("timings_s", None)
+    return {
+        "kind": SESSION_KIND,
+        "name": sanitize_session_name(name),
+        "draft": bool(draft),
+        "saved_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        **report,
+    }
+
+
+def save_session(
+    result: Result, name: str, *, draft: bool = False, directory: str | os.PathLike[str] = SESSIONS_DIR
+) -> Path:
+    """Write ``<directory>/<name>.json`` (validated) or ``<name>.draft.json`` (draft) atomically.
+
+    Raises :class:`ParameterError` naming the first failure when the verdict fails and ``draft`` is False.
+    """
+    verdict = result.metrics.verdict
+    if not draft and not verdict.passed:
+        first = verdict.failures[0] if verdict.failures else "verdict failed"
+        more = len(verdict.failures) - 1
+        tail = f" (and {more} more)" if more > 0 else ""
+        raise ParameterError(
+            f"session {sanitize_session_name(name)}: not exported, the verdict fails: {first}{tail}; "
+            "fix the parameters or save it as a draft"
+        )
+    path = session_path(name, draft=draft, directory=directory)
+    text = json.dumps(session_dict(result, name, draft=draft), indent=2, allow_nan=False) + "\n"
+    atomic_write_text(path, text)
+    return path
+
+
+def load_session(path: str | os.PathLike[str]) -> tuple[ParameterSet, dict[str, Any]]:
+    """Read a session (or a plain parameter set) → (parameters, the rest of the file's content)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8-sig"))
+    except FileNotFoundError:
+        raise ParameterError(f"{path}: no such session file; check the name") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"{path}: cannot be read ({exc.__class__.__name__}); is it a JSON file?") from None
+    except json.JSONDecodeError as exc:
+        raise ParameterError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg}); re-export it") from None
+    if not isinstance(data, dict):
+        raise ParameterError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    if "params" in data and "schema_version" not in data:
+        meta = {key: value for key, value in data.items() if key != "params"}
+        return params_from_dict(data["params"]), meta
+    return params_from_dict(data), {}
+
+
+def list_sessions(directory: str | os.PathLike[str] = SESSIONS_DIR) -> list[Path]:
+    """Session and parameter files in ``directory``, sorted by name (none if it does not exist)."""
+    folder = Path(directory)
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.glob("*.json") if p.is_file() and not p.name.startswith("."))
+
+
+def ensure_default_session(directory: str | os.PathLike[str] = SESSIONS_DIR) -> Path:
+    """Write ``<directory>/default.json`` (the default parameter set) unless it exists; return its path."""
+    path = Path(directory) / "default.json"
+    if not path.exists():
+        save_params(ParameterSet(), path)
+    return path
