@@ -70,6 +70,18 @@ def virtual_imu_pinocchio(
 
 
 def virtual_imu(robot: Robot, t: np.ndarray, q: np.ndarray, period: float) -> ImuResult:
-    """Sensor readings along a sampled joint trajectory ``q`` (M×6) at controller period ``period``."""
+    """Sensor readings along a sampled joint trajectory ``q`` (M×6) at controller period ``period``.
+
+    Uses the compiled serial-chain kinematics (:func:`pipeline.fastkin.virtual_imu_fast`, checked against
+    :func:`virtual_imu_pinocchio` in the tests); a robot that is not a serial revolute chain falls back to
+    pinocchio.
+    """
+    from .errors import RobotError
+    from .fastkin import serial_chain, virtual_imu_fast
+
     velocity, acceleration = joint_derivatives(q, period)
-    return virtual_imu_pinocchio(robot, t, q, velocity, acceleration)
+    try:
+        serial_chain(robot)
+    except RobotError:
+        return virtual_imu_pinocchio(robot, t, q, velocity, acceleration)
+    return virtual_imu_fast(robot, t, q, velocity, acceleration)
