@@ -26,6 +26,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 import pinocchio as pin
 from pydantic import Field
@@ -53,6 +54,7 @@ class ClikParams:
     gradient_step: float = Field(1e-6, gt=0, le=1e-2)  # Δq of eq. (14), rad
     yaw_return_gain: float = Field(2.0, ge=0, le=1000)  # k_ψ, 1/s (accel mode, manipulability variant)
     position_return_gain: float = Field(2.0, ge=0, le=1000)  # k_p0, 1/s (gyro mode, manipulability variant)
+    null_space_ramp: float = Field(1.0, ge=0, le=60)  # s over which the null-space term fades in (0 = at once)
     feedforward: Literal["step", "instant"] = "step"  # see task_reference
     backend: Literal["fast", "pinocchio"] = "fast"  # compiled serial-chain step or pinocchio reference
 
@@ -173,6 +175,16 @@ def quaternion_error(rotation_desired: np.ndarray, rotation_actual: np.ndarray) 
     eps_d, eta_d = qd[:3], qd[3]
     eps_e, eta_e = qe[:3], qe[3]
     return eta_e * eps_d - eta_d * eps_e - np.cross(eps_d, eps_e)
+
+
+@numba.njit(cache=True)
+def null_space_ramp_factor(elapsed: float, ramp_time: float) -> float:
+    """Smoothstep 3x² − 2x³ from 0 to 1 over ``ramp_time``: the null-space motion starts without a velocity
+    step (at t = 0 the manipulability gradient would otherwise demand an instant joint speed)."""
+    if ramp_time <= 0.0 or elapsed >= ramp_time:
+        return 1.0
+    x = max(0.0, elapsed / ramp_time)
+    return x * x * (3.0 - 2.0 * x)
 
 
 def rot_z(angle: float) -> np.ndarray:
@@ -332,6 +344,8 @@ def run_clik_reference(
                 secondary = secondary - params.yaw_return_gain * psi * jacobian[5]
             else:
                 secondary = secondary - params.position_return_gain * (jacobian[:3].T @ (p_e - neutral_position))
+            elapsed = float(reference.t[k] - reference.t[0])
+            secondary = null_space_ramp_factor(elapsed, params.null_space_ramp) * secondary
             dq = pinv @ twist[rows] + (identity - pinv @ task_jacobian) @ secondary
 
         error_angle = 2.0 * float(np.arcsin(min(1.0, float(np.linalg.norm(e_o)))))

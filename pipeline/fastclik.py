@@ -23,7 +23,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .clik import ClikParams, ClikResult, LimitEvent, ProgressCallback, TaskReference, _freeze
+from .clik import (
+    ClikParams,
+    ClikResult,
+    LimitEvent,
+    ProgressCallback,
+    TaskReference,
+    _freeze,
+    null_space_ramp_factor,
+)
 from .errors import ParameterError, RobotError
 from .fastkin import (
     analytic_gradient_kernel,
@@ -205,9 +213,9 @@ def _clik_block(
     """Controller steps ``start`` … ``stop − 1`` of the CLIK loop (one iteration = one step of the reference).
 
     ``options`` = (variant, gradient, mode, position tracked?); ``gains`` = (T, K_p, K_o, k, k_0, Δq, k_ψ, k_p0,
-    p₀ x, y, z). ``state_q``/``state_dq`` carry q and the previous command between blocks, ``first_step`` and
-    ``counts`` (3×n, kinds in :data:`LIMIT_KINDS` order) the limit records, ``diverged[0]`` the first diverged
-    step (−1 if none).
+    p₀ x, y, z, null-space ramp time). ``state_q``/``state_dq`` carry q and the previous command between blocks,
+    ``first_step`` and ``counts`` (3×n, kinds in :data:`LIMIT_KINDS` order) the limit records, ``diverged[0]``
+    the first diverged step (−1 if none).
     """
     q_min, q_max, v_max, a_max = limits
     variant, gradient_kind, mode, position_tracked = options[0], options[1], options[2], options[3]
@@ -316,6 +324,9 @@ def _clik_block(
                 d2 = p_e2 - gains[10]
                 for i in range(n):
                     secondary[i] -= return_gain * (jacobian[0, i] * d0 + jacobian[1, i] * d1 + jacobian[2, i] * d2)
+            ramp = null_space_ramp_factor(t[k] - t[0], gains[11])
+            for i in range(n):
+                secondary[i] *= ramp
             row0 = 0 if accel_mode else 3
             for r in range(m):
                 value = twist[row0 + r]
@@ -419,6 +430,7 @@ def run_clik_fast(
             params.yaw_return_gain,
             params.position_return_gain,
             *neutral_position,
+            params.null_space_ramp,
         ],
         dtype=np.float64,
     )

@@ -69,17 +69,25 @@ def virtual_imu_pinocchio(
     return result
 
 
-def virtual_imu(robot: Robot, t: np.ndarray, q: np.ndarray, period: float) -> ImuResult:
+def virtual_imu(
+    robot: Robot,
+    t: np.ndarray,
+    q: np.ndarray,
+    period: float,
+    velocity: np.ndarray | None = None,
+    acceleration: np.ndarray | None = None,
+) -> ImuResult:
     """Sensor readings along a sampled joint trajectory ``q`` (M×6) at controller period ``period``.
 
     Uses the compiled serial-chain kinematics (:func:`pipeline.fastkin.virtual_imu_fast`, checked against
     :func:`virtual_imu_pinocchio` in the tests); a robot that is not a serial revolute chain falls back to
-    pinocchio.
+    pinocchio. ``velocity`` and ``acceleration`` may be passed when already computed by :func:`joint_derivatives`.
     """
     from .errors import RobotError
     from .fastkin import serial_chain, virtual_imu_fast
 
-    velocity, acceleration = joint_derivatives(q, period)
+    if velocity is None or acceleration is None:
+        velocity, acceleration = joint_derivatives(q, period)
     try:
         serial_chain(robot)
     except RobotError:

@@ -30,7 +30,7 @@ from .washout import MotionReference, accel_washout, gyro_washout
 StageProgress = Callable[[str, float], None]
 """progress(stage, fraction in [0, 1])."""
 
-STAGES = ("scenario", "washout", "robot", "clik", "imu", "metrics")
+STAGES = ("scenario", "resample", "washout", "robot", "clik", "imu", "metrics")
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +92,21 @@ def scenario_from_params(params: ParameterSet) -> Scenario:
     return make_scenario(spec.name, sample_rate=spec.sample_rate, seed=spec.seed, duration=spec.duration)
 
 
+def controller_rate_scenario(scenario: Scenario, params: ParameterSet) -> Scenario:
+    """The scenario on the controller grid (anti-aliased polyphase resampling), or itself if already there.
+
+    The washout, the CLIK and the comparison then share one time base: nothing above the controller's Nyquist
+    frequency can be reproduced anyway, a 1 kHz recording costs half the memory after this point, and the
+    task reference needs no interpolation.
+    """
+    rate = 1.0 / params.clik.period
+    if abs(scenario.sample_rate - rate) <= 1e-9 * rate:
+        return scenario
+    from .scenarios import resample
+
+    return resample(scenario, rate)
+
+
 def reference_on_grid(scenario: Scenario, t: np.ndarray, band_hz: float) -> np.ndarray:
     """Scenario [f, ω] anti-alias filtered (zero phase, at the larger of 2× band and 0.4× target rate) and
     interpolated onto the controller grid ``t``."""
@@ -141,6 +156,10 @@ class StagedPipeline:
             scenario = self._stage("scenario", params.scenario, lambda: scenario_from_params(params), timings)
         else:
             timings["scenario"] = 0.0
+        original = scenario
+        scenario = self._stage(
+            "resample", (original, params.clik.period), lambda: controller_rate_scenario(original, params), timings
+        )
         check_against_sample_rate(params, scenario.sample_rate)
         scenario_key = scenario  # identity: Scenario compares by identity
 
@@ -179,7 +198,8 @@ class StagedPipeline:
 
         def compute_imu() -> tuple[ImuResult, np.ndarray, np.ndarray]:
             velocity, acceleration = joint_derivatives(clik.q, params.clik.period)
-            return virtual_imu(robot, clik.t, clik.q, params.clik.period), velocity, acceleration
+            imu = virtual_imu(robot, clik.t, clik.q, params.clik.period, velocity, acceleration)
+            return imu, velocity, acceleration
 
         imu, joint_velocity, joint_acceleration = self._stage("imu", clik, compute_imu, timings)
 
