@@ -7,13 +7,13 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import pinocchio as pin
 
 from . import __version__
-from .fileio import atomic_write_text
+from .fileio import atomic_open, atomic_write_text
 from .params import params_to_dict
 from .robots import urdf_reference
 from .runner import Result
@@ -25,29 +25,55 @@ IMU_COLUMNS = (
 )
 
 
-def _csv_text(header: list[str], columns: list[np.ndarray], fmt: str = "%.10g") -> str:
-    table = np.column_stack(columns)
-    if not np.all(np.isfinite(table)):
-        raise ValueError("refusing to write non-finite values")  # the pipeline must never produce them
+CHUNK_ROWS = 50_000
+
+
+def _check_finite(columns: list[np.ndarray]) -> None:
+    for column in columns:
+        if not np.all(np.isfinite(column)):
+            raise ValueError("refusing to write non-finite values")  # the pipeline must never produce them
+
+
+def _write_csv(handle: IO[str], header: list[str], columns: list[np.ndarray], fmt: str) -> None:
+    """Header, then rows in chunks (no full copy of the table in memory, as text or as numbers)."""
+    _check_finite(columns)
+    handle.write(",".join(header) + "\n")
+    rows = columns[0].shape[0]
+    for start in range(0, rows, CHUNK_ROWS):
+        block = np.column_stack([column[start : start + CHUNK_ROWS] for column in columns])
+        np.savetxt(handle, block, delimiter=",", fmt=fmt)
+
+
+def _csv_text(header: list[str], columns: list[np.ndarray], fmt: str) -> str:
     buffer = io.StringIO()
-    buffer.write(",".join(header) + "\n")
-    np.savetxt(buffer, table, delimiter=",", fmt=fmt)
+    _write_csv(buffer, header, columns, fmt)
     return buffer.getvalue()
 
 
-def joints_csv(result: Result) -> str:
+def _joints_table(result: Result) -> tuple[list[str], list[np.ndarray], str]:
     """``t`` then ``q_<joint>`` and ``dq_<joint>`` for every joint, at the controller rate (rad, rad/s).
 
     Full double precision: the IMU is recomputed from second differences of q, which amplify rounding by 1/T².
     """
     names = result.robot.joint_names
     header = ["t", *(f"q_{n}" for n in names), *(f"dq_{n}" for n in names)]
-    return _csv_text(header, [result.clik.t, result.clik.q, result.clik.dq], fmt="%.17g")
+    return header, [result.clik.t, result.clik.q, result.clik.dq], "%.17g"
+
+
+def _imu_table(result: Result) -> tuple[list[str], list[np.ndarray], str]:
+    """Reference (R) and reproduced (S) specific force and angular rate on the controller grid."""
+    columns = [result.clik.t, result.reference, result.imu.specific_force, result.imu.angular_rate]
+    return list(IMU_COLUMNS), columns, "%.10g"
+
+
+def joints_csv(result: Result) -> str:
+    """joints.csv as text (for browser downloads)."""
+    return _csv_text(*_joints_table(result))
 
 
 def imu_csv(result: Result) -> str:
-    """Reference (R) and reproduced (S) specific force and angular rate on the controller grid."""
-    return _csv_text(list(IMU_COLUMNS), [result.clik.t, result.reference, result.reproduced])
+    """imu.csv as text (for browser downloads)."""
+    return _csv_text(*_imu_table(result))
 
 
 def _finite(value: Any) -> Any:
@@ -99,7 +125,8 @@ def write_outputs(result: Result, out_dir: str | os.PathLike[str]) -> dict[str, 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"joints": out / "joints.csv", "imu": out / "imu.csv", "report": out / "report.json"}
-    atomic_write_text(paths["joints"], joints_csv(result))
-    atomic_write_text(paths["imu"], imu_csv(result))
+    for key, table in (("joints", _joints_table), ("imu", _imu_table)):
+        with atomic_open(paths[key]) as handle:
+            _write_csv(handle, *table(result))
     atomic_write_text(paths["report"], json.dumps(report_dict(result), indent=2, allow_nan=False) + "\n")
     return paths
