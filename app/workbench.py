@@ -349,11 +349,15 @@ class Workbench:
     def _update_metrics(self, result: Result) -> None:
         metrics = result.metrics
         judged = MODE_CHANNELS[metrics.mode]
-        rows = ["| channel | NRMSE | coherence | bandwidth |", "|---|---|---|---|"]
+        band = f"{result.params.metrics.band_low_hz:g}–{result.params.metrics.band_hz:g} Hz"
+        rows = [f"| channel | NRMSE ≤ {result.params.metrics.band_hz:g} Hz | NRMSE {band} | coherence | bandwidth |",
+                "|---|---|---|---|---|"]
         for name, channel in metrics.channels.items():
-            nrmse = "–" if channel.nrmse is None else f"{100 * channel.nrmse:.1f} %"
+            nrmse = "–" if channel.nrmse is None else f"{100 * channel.nrmse:.2f} %"
+            nrmse_band = "–" if channel.nrmse_band is None else f"{100 * channel.nrmse_band:.2f} %"
             mark = " (judged)" if name in judged else ""
-            rows.append(f"| {name}{mark} | {nrmse} | {channel.mean_coherence:.3f} | {channel.bandwidth_hz:.1f} Hz |")
+            rows.append(f"| {name}{mark} | {nrmse} | {nrmse_band} | {channel.mean_coherence:.3f} | "
+                        f"{channel.bandwidth_hz:.1f} Hz |")
         joints = metrics.joints
         rows += ["", "| joint | peak speed | margin |", "|---|---|---|"]
         for i, name in enumerate(joints.joint_names):

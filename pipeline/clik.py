@@ -159,10 +159,39 @@ def task_reference(
     angular_ff = interp(angular_velocity)
     if feedforward == "step" and steps > 1:
         velocity_ff[:-1] = np.diff(position, axis=0) / period
-        increments = Rotation.from_matrix(rot[1:] @ np.transpose(rot[:-1], (0, 2, 1)))
-        angular_ff[:-1] = increments.as_rotvec() / period
+        angular_ff[:-1] = rotation_increments(rot) / period
     out = TaskReference(t, position, velocity_ff, rot, angular_ff, mode)
     _freeze(out.t, out.position, out.velocity, out.rotation, out.angular_velocity)
+    return out
+
+
+@numba.njit(cache=True)
+def rotation_increments(rotation: np.ndarray) -> np.ndarray:
+    """World-frame rotation vectors log(R_{k+1} R_kᵀ) of consecutive attitudes, (M−1, 3).
+
+    For the small per-step rotations of a 2 ms grid, vee(M − Mᵀ)/2 · θ/sin θ with θ from the trace; near π
+    (never reached at any plausible rate) the axis comes from the diagonal.
+    """
+    count = rotation.shape[0] - 1
+    out = np.empty((max(count, 0), 3))
+    for k in range(count):
+        a = rotation[k + 1]
+        b = rotation[k]
+        m = a @ b.T
+        cosine = min(1.0, max(-1.0, 0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0)))
+        angle = np.arccos(cosine)
+        vx = 0.5 * (m[2, 1] - m[1, 2])
+        vy = 0.5 * (m[0, 2] - m[2, 0])
+        vz = 0.5 * (m[1, 0] - m[0, 1])
+        if angle < 1e-6:
+            factor = 1.0 + angle * angle / 6.0
+        elif angle < np.pi - 1e-6:
+            factor = angle / np.sin(angle)
+        else:  # half-turn: axis from the symmetric part
+            axis = np.sqrt(np.maximum(0.0, (np.diag(m) + 1.0) / 2.0))
+            out[k, 0], out[k, 1], out[k, 2] = angle * axis[0], angle * axis[1], angle * axis[2]
+            continue
+        out[k, 0], out[k, 1], out[k, 2] = factor * vx, factor * vy, factor * vz
     return out
 
 

@@ -172,41 +172,82 @@ def reproduced_bandwidth(
     return bandwidth
 
 
+def welch_spectra(
+    reference: np.ndarray, reproduced: np.ndarray, sample_rate: float, nperseg: int, block: int = 256
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Welch estimates (Hann window, 50 % overlap, per-segment mean removed) of P_xx, P_yy and P_xy of two
+    1-D signals, from one FFT of each segment; segments are processed in blocks to bound memory.
+
+    Same conventions as ``scipy.signal.welch``/``csd`` with ``detrend="constant"`` (checked in the tests).
+    """
+    step = nperseg - nperseg // 2  # overlap of nperseg // 2 samples, as scipy
+    starts = np.arange(0, reference.shape[0] - nperseg + 1, step)
+    window = signal.get_window("hann", nperseg)
+    scale = 1.0 / (sample_rate * float(np.sum(window**2)))
+    bins = nperseg // 2 + 1
+    p_xx = np.zeros(bins)
+    p_yy = np.zeros(bins)
+    p_xy = np.zeros(bins, dtype=complex)
+    offsets = np.arange(nperseg)
+    for first in range(0, starts.size, block):
+        index = starts[first : first + block, None] + offsets[None, :]
+        segments_x = reference[index]
+        segments_y = reproduced[index]
+        segments_x -= segments_x.mean(axis=1, keepdims=True)
+        segments_y -= segments_y.mean(axis=1, keepdims=True)
+        spectrum_x = np.fft.rfft(segments_x * window, axis=1)
+        spectrum_y = np.fft.rfft(segments_y * window, axis=1)
+        p_xx += np.sum(np.abs(spectrum_x) ** 2, axis=0)
+        p_yy += np.sum(np.abs(spectrum_y) ** 2, axis=0)
+        p_xy += np.sum(np.conj(spectrum_x) * spectrum_y, axis=0)
+    one_sided = np.full(bins, 2.0)
+    one_sided[0] = 1.0
+    if nperseg % 2 == 0:
+        one_sided[-1] = 1.0
+    factor = one_sided * scale / max(1, starts.size)
+    frequency = np.fft.rfftfreq(nperseg, 1.0 / sample_rate)
+    return frequency, p_xx * factor, p_yy * factor, p_xy * factor
+
+
 def signal_metrics(
     reference: np.ndarray, reproduced: np.ndarray, sample_rate: float, params: MetricsParams
 ) -> tuple[dict[str, ChannelMetrics], Spectra]:
-    """Per-channel comparison of (M,6) reference and reproduced arrays [f, ω] sampled at ``sample_rate``."""
-    ref_band = band_limited(reference, params, sample_rate)
-    rep_band = band_limited(reproduced, params, sample_rate)
-    ref_pass = _highpass(ref_band, params.band_low_hz, sample_rate)
-    rep_pass = _highpass(rep_band, params.band_low_hz, sample_rate)
+    """Per-channel comparison of (M,6) reference and reproduced arrays [f, ω] sampled at ``sample_rate``.
+
+    One channel at a time, so that an hour-long run needs only a few 1-D temporaries.
+    """
     keep = _trim_slice(reference.shape[0], sample_rate, params.trim)
-    ref_band, rep_band = ref_band[keep], rep_band[keep]
-    ref_pass, rep_pass = ref_pass[keep], rep_pass[keep]
-    ref_raw, rep_raw = reference[keep], reproduced[keep]
-
-    nperseg = int(min(ref_raw.shape[0], max(16, round(params.segment * sample_rate))))
-    ref_centered = ref_raw - ref_raw.mean(axis=0)
-    rep_centered = rep_raw - rep_raw.mean(axis=0)
-    frequency, p_xx = signal.welch(ref_centered, fs=sample_rate, nperseg=nperseg, axis=0)
-    _, p_yy = signal.welch(rep_centered, fs=sample_rate, nperseg=nperseg, axis=0)
-    _, p_xy = signal.csd(ref_centered, rep_centered, fs=sample_rate, nperseg=nperseg, axis=0)
+    nperseg = int(min(keep.stop - keep.start, max(16, round(params.segment * sample_rate))))
     tiny = np.finfo(float).tiny
-    transfer = p_xy / np.maximum(p_xx, tiny)
-    coherence = np.abs(p_xy) ** 2 / np.maximum(p_xx * p_yy, tiny)
-    band = (frequency >= params.band_low_hz) & (frequency <= params.band_hz)
-
     channels: dict[str, ChannelMetrics] = {}
+    gains, phases, coherences = [], [], []
+    frequency = np.zeros(1)
     for i, name in enumerate(CHANNELS):
-        rms_error, nrmse = _nrmse(ref_band[:, i], rep_band[:, i])
-        _, nrmse_band = _nrmse(ref_pass[:, i], rep_pass[:, i])
-        spread = float(np.std(ref_band[:, i]))
-        scale = max(1e-9, 1e-6 * float(np.max(np.abs(ref_band[:, i]))))
-        rep_spread = float(np.std(rep_band[:, i]))
-        correlation = (
-            float(np.corrcoef(ref_band[:, i], rep_band[:, i])[0, 1]) if spread > scale and rep_spread > 0 else None
+        ref_band = band_limited(reference[:, i], params, sample_rate)
+        rep_band = band_limited(reproduced[:, i], params, sample_rate)
+        _, nrmse_band = _nrmse(
+            _highpass(ref_band, params.band_low_hz, sample_rate)[keep],
+            _highpass(rep_band, params.band_low_hz, sample_rate)[keep],
         )
-        coh = coherence[band, i] if band.any() else np.zeros(1)
+        ref_band, rep_band = ref_band[keep], rep_band[keep]
+        rms_error, nrmse = _nrmse(ref_band, rep_band)
+        spread = float(np.std(ref_band))
+        scale = max(1e-9, 1e-6 * float(np.max(np.abs(ref_band))))
+        rep_spread = float(np.std(rep_band))
+        correlation = float(np.corrcoef(ref_band, rep_band)[0, 1]) if spread > scale and rep_spread > 0 else None
+        del ref_band, rep_band
+
+        frequency, p_xx, p_yy, p_xy = welch_spectra(
+            np.asarray(reference[keep, i], dtype=float), np.asarray(reproduced[keep, i], dtype=float),
+            sample_rate, nperseg,
+        )
+        transfer = p_xy / np.maximum(p_xx, tiny)
+        coherence = np.abs(p_xy) ** 2 / np.maximum(p_xx * p_yy, tiny)
+        band = (frequency >= params.band_low_hz) & (frequency <= params.band_hz)
+        coh = coherence[band] if band.any() else np.zeros(1)
+        gains.append(np.abs(transfer))
+        phases.append(np.angle(transfer))
+        coherences.append(coherence)
         channels[name] = ChannelMetrics(
             channel=name,
             unit=CHANNEL_UNITS[name],
@@ -216,9 +257,9 @@ def signal_metrics(
             correlation=correlation,
             mean_coherence=float(np.mean(coh)),
             min_coherence=float(np.min(coh)),
-            bandwidth_hz=reproduced_bandwidth(frequency, np.abs(transfer[:, i]), coherence[:, i], params),
+            bandwidth_hz=reproduced_bandwidth(frequency, np.abs(transfer), coherence, params),
         )
-    spectra = Spectra(frequency, np.abs(transfer).T.copy(), np.angle(transfer).T.copy(), coherence.T.copy())
+    spectra = Spectra(frequency, np.array(gains), np.array(phases), np.array(coherences))
     for array in (spectra.frequency, spectra.gain, spectra.phase, spectra.coherence):
         array.flags.writeable = False
     return channels, spectra

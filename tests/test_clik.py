@@ -174,3 +174,16 @@ def test_parameter_errors_name_the_field(data, field):
         validate(ClikParams, data, "clik")
     assert str(info.value).startswith(field)
     assert "\n" not in str(info.value)
+
+
+def test_rotation_increments_match_scipy_log_map():
+    from pipeline.clik import rotation_increments
+
+    rng = np.random.default_rng(7)
+    steps = Rotation.from_rotvec(rng.normal(scale=0.3, size=(200, 3)))
+    steps = Rotation.concatenate([steps, Rotation.from_rotvec(rng.normal(scale=1e-8, size=(50, 3)))])
+    attitudes = [Rotation.identity()]
+    for step in steps:
+        attitudes.append(step * attitudes[-1])
+    matrices = np.array([a.as_matrix() for a in attitudes])
+    np.testing.assert_allclose(rotation_increments(matrices), steps.as_rotvec(), atol=1e-12)

@@ -113,3 +113,20 @@ def test_verdict_speaks_plainly():
     channels, _ = signal_metrics(reference, noisy, RATE, MetricsParams())
     judged = verdict("gyro", channels, _joints(), Thresholds(), MetricsParams())
     assert any(f.startswith("wx: NRMSE") for f in judged.failures)
+
+
+def test_welch_spectra_match_scipy():
+    from pipeline.metrics import welch_spectra
+
+    rng = np.random.default_rng(6)
+    x = rng.normal(size=20_000) + 0.3
+    y = signal.lfilter([0.5, 0.3], [1.0, -0.2], x) + 0.1 * rng.normal(size=x.size)
+    for nperseg in (256, 1001):
+        frequency, p_xx, p_yy, p_xy = welch_spectra(x, y, RATE, nperseg, block=7)
+        f_ref, pxx_ref = signal.welch(x, fs=RATE, nperseg=nperseg)
+        _, pyy_ref = signal.welch(y, fs=RATE, nperseg=nperseg)
+        _, pxy_ref = signal.csd(x, y, fs=RATE, nperseg=nperseg)
+        np.testing.assert_allclose(frequency, f_ref)
+        np.testing.assert_allclose(p_xx, pxx_ref, rtol=1e-10)
+        np.testing.assert_allclose(p_yy, pyy_ref, rtol=1e-10)
+        np.testing.assert_allclose(p_xy, pxy_ref, rtol=1e-10, atol=1e-14)

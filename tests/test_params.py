@@ -153,3 +153,18 @@ def test_kill_during_write_leaves_previous_file(tmp_path):
     os.kill(process.pid, signal.SIGKILL)
     process.wait(timeout=10)
     assert target.read_text() == before
+
+
+def test_atomic_writes_get_ordinary_permissions(tmp_path):
+    import stat
+
+    from pipeline.fileio import atomic_write_text
+
+    target = tmp_path / "new.txt"
+    atomic_write_text(target, "x")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(target.stat().st_mode) == 0o666 & ~umask
+    target.chmod(0o640)
+    atomic_write_text(target, "y")
+    assert stat.S_IMODE(target.stat().st_mode) == 0o640
