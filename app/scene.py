@@ -97,8 +97,9 @@ class ArmView:
             self._urdf.update_cfg(q[self._index_map])
             self.sensor.position = result.imu.sensor_position[k]
             self.sensor.wxyz = wxyz_from_matrices(result.imu.sensor_rotation[k])
-            self.target.position = result.task.position[k]
-            self.target.wxyz = wxyz_from_matrices(result.task.rotation[k])
+            target_position, target_rotation = result.target_pose(k)
+            self.target.position = target_position
+            self.target.wxyz = wxyz_from_matrices(target_rotation)
             self.warning.text = "⚠ " + "; ".join(flagged) if flagged else ""
             self.warning.visible = bool(flagged)
         return flagged

@@ -87,19 +87,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         params = dataclasses.replace(params, mode=args.mode)
     if args.robot:
         params = dataclasses.replace(params, robot=dataclasses.replace(params.robot, name=args.robot))
-    scenario = None
-    if args.scenario.lower().endswith(".csv"):
-        from .csvio import load_csv
-
-        scenario = load_csv(args.scenario, resample=args.resample)
-        for warning in scenario.info.get("warnings", []):
-            print(f"warning: {warning}", file=sys.stderr)
-    params = dataclasses.replace(params, scenario=dataclasses.replace(params.scenario, name=args.scenario))
+    resample = args.resample or params.scenario.resample
+    scenario = dataclasses.replace(params.scenario, name=args.scenario, resample=resample)
+    params = dataclasses.replace(params, scenario=scenario)
     progress = _ProgressBar(enabled=not args.quiet and sys.stderr.isatty())
-    try:
-        result = StagedPipeline().run(params, scenario, progress=progress)
+    try:  # the runner loads the CSV itself, so an hour-long recording is freed once resampled
+        result = StagedPipeline(retain=False).run(params, progress=progress)
     finally:
         progress.close()
+    for warning in result.scenario.info.get("warnings", []):
+        print(f"warning: {warning}", file=sys.stderr)
     paths = write_outputs(result, args.out)
     judged = result.metrics.verdict
     if not args.quiet:

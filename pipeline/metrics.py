@@ -282,17 +282,15 @@ def joint_metrics(
 ) -> JointMetrics:
     """Margins, peak speed/acceleration ratios with their times, manipulability and tracking error."""
     margin = np.minimum(q.min(axis=0) - q_min, q_max - q.max(axis=0))
-    speed = np.abs(velocity) / v_max
-    accel = np.abs(acceleration) / a_max
-    speed_at = speed.argmax(axis=0)
-    accel_at = accel.argmax(axis=0)
+    speed_at = [int(np.argmax(np.abs(velocity[:, j]))) for j in range(q.shape[1])]  # per joint: no big temporaries
+    accel_at = [int(np.argmax(np.abs(acceleration[:, j]))) for j in range(q.shape[1])]
     keep = slice(min(trim_steps, max(0, len(t) - 1)), None)
     return JointMetrics(
         joint_names=tuple(joint_names),
         margin=tuple(float(x) for x in margin),
-        peak_speed_ratio=tuple(float(speed[i, j]) for j, i in enumerate(speed_at)),
+        peak_speed_ratio=tuple(float(abs(velocity[i, j]) / v_max[j]) for j, i in enumerate(speed_at)),
         peak_speed_time=tuple(float(t[i]) for i in speed_at),
-        peak_acceleration_ratio=tuple(float(accel[i, j]) for j, i in enumerate(accel_at)),
+        peak_acceleration_ratio=tuple(float(abs(acceleration[i, j]) / a_max[j]) for j, i in enumerate(accel_at)),
         peak_acceleration_time=tuple(float(t[i]) for i in accel_at),
         min_manipulability=float(np.min(manipulability)),
         max_position_error=float(np.max(np.linalg.norm(position_error[keep], axis=1))),

@@ -34,6 +34,7 @@ class ScenarioParams:
     sample_rate: float = Field(500.0, gt=0, le=100_000)  # Hz, for built-in runs
     seed: int = Field(0, ge=0)
     duration: float | None = Field(None, gt=0, le=86_400)  # s; None = the run's own length
+    resample: bool = False  # CSV only: interpolate a non-uniform time base onto its median period (warns)
 
 
 @frozen_params

@@ -7,6 +7,7 @@ robot; a threshold change only re-judges the metrics). ``run`` uses a fresh one.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -14,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .clik import ClikResult, TaskReference, run_clik, task_reference
+from .clik import ClikResult, run_clik, task_reference
 from .imu import ImuResult, joint_derivatives, virtual_imu
 from .metrics import (
     MetricsResult,
@@ -41,7 +42,6 @@ class Result:
     scenario: Scenario
     motion: MotionReference
     robot: Robot
-    task: TaskReference
     clik: ClikResult
     imu: ImuResult
     reference: np.ndarray  # (M,6) reference [f, ω] on the controller grid
@@ -49,6 +49,12 @@ class Result:
     joint_acceleration: np.ndarray  # (M,6) rad/s²
     metrics: MetricsResult
     timings: dict[str, float] = field(default_factory=dict)  # s per stage (0 when reused from cache)
+
+    def target_pose(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Desired sensor position (m, A) and attitude R_S^A at controller step ``k`` (the CLIK task reference,
+        rebuilt from the washout motion and the neutral pose rather than stored twice)."""
+        neutral = self.robot.sensor_placement(self.robot.neutral_q)
+        return self.motion.position[k] + neutral.translation, self.motion.rotation[k] @ neutral.rotation
 
     @property
     def reproduced(self) -> np.ndarray:
@@ -88,7 +94,7 @@ def scenario_from_params(params: ParameterSet) -> Scenario:
     if spec.name.lower().endswith(".csv"):
         from .csvio import load_csv
 
-        return load_csv(spec.name)
+        return load_csv(spec.name, resample=spec.resample)
     return make_scenario(spec.name, sample_rate=spec.sample_rate, seed=spec.seed, duration=spec.duration)
 
 
@@ -126,7 +132,10 @@ def reference_on_grid(scenario: Scenario, t: np.ndarray, band_hz: float) -> np.n
 class StagedPipeline:
     """Runs the stages, reusing each stage's last output when its inputs are unchanged."""
 
-    def __init__(self) -> None:
+    def __init__(self, retain: bool = True) -> None:
+        """``retain=False`` keeps nothing between runs (one-shot runs: an hour-long input's stages are freed as
+        soon as the next one no longer needs them)."""
+        self.retain = retain
         self._cache: dict[str, tuple[Any, Any]] = {}
 
     def _stage(self, name: str, key: Any, compute: Callable[[], Any], timings: dict[str, float]) -> Any:
@@ -137,7 +146,8 @@ class StagedPipeline:
         start = time.perf_counter()
         value = compute()
         timings[name] = time.perf_counter() - start
-        self._cache[name] = (key, value)
+        if self.retain:
+            self._cache[name] = (key, value)
         return value
 
     def run(
@@ -156,10 +166,11 @@ class StagedPipeline:
             scenario = self._stage("scenario", params.scenario, lambda: scenario_from_params(params), timings)
         else:
             timings["scenario"] = 0.0
-        original = scenario
+        resample_key = (scenario, params.clik.period)
         scenario = self._stage(
-            "resample", (original, params.clik.period), lambda: controller_rate_scenario(original, params), timings
+            "resample", resample_key, functools.partial(controller_rate_scenario, scenario, params), timings
         )
+        del resample_key  # with retain=False nothing holds the input-rate scenario any more
         check_against_sample_rate(params, scenario.sample_rate)
         scenario_key = scenario  # identity: Scenario compares by identity
 
@@ -179,7 +190,7 @@ class StagedPipeline:
             timings,
         )
 
-        def compute_clik() -> tuple[TaskReference, ClikResult]:
+        def compute_clik() -> ClikResult:
             neutral = robot.sensor_placement(robot.neutral_q)
             task = task_reference(
                 motion.t,
@@ -192,9 +203,9 @@ class StagedPipeline:
                 params.clik.period,
                 params.clik.feedforward,
             )
-            return task, run_clik(robot, task, params.clik, progress=report("clik"))
+            return run_clik(robot, task, params.clik, progress=report("clik"))
 
-        task, clik = self._stage("clik", (motion, robot, params.clik), compute_clik, timings)
+        clik: ClikResult = self._stage("clik", (motion, robot, params.clik), compute_clik, timings)
 
         def compute_imu() -> tuple[ImuResult, np.ndarray, np.ndarray]:
             velocity, acceleration = joint_derivatives(clik.q, params.clik.period)
@@ -249,7 +260,6 @@ class StagedPipeline:
             scenario=scenario,
             motion=motion,
             robot=robot,
-            task=task,
             clik=clik,
             imu=imu,
             reference=reference,
@@ -276,4 +286,4 @@ def run(
     if isinstance(scenario, str):
         params = dataclasses.replace(params, scenario=dataclasses.replace(params.scenario, name=scenario))
         scenario = None
-    return StagedPipeline().run(params, scenario, progress)
+    return StagedPipeline(retain=False).run(params, scenario, progress)

@@ -238,7 +238,7 @@ class MotionReference:
         mode: "accel" or "gyro".
         channels: for plots. "translation": (N, 3) specific force carried by translation, R^T·a^A;
             "tilt": (N, 3) carried by tilt, R^T(0, 0, g) − (0, 0, g) (so translation + tilt + (0, 0, g) is
-            :func:`ideal_specific_force`); "angular_acceleration": (N, 3) rad/s² in A, d/dt angular_velocity.
+            :func:`ideal_specific_force`).
     """
 
     t: np.ndarray
@@ -442,15 +442,13 @@ def accel_washout(scenario: Scenario, params: AccelWashoutParams | None = None) 
     angular_velocity[:, 0] = np.cos(theta) * phi_dot
     angular_velocity[:, 1] = theta_dot
     angular_velocity[:, 2] = -np.sin(theta) * phi_dot
-    angular_acceleration = np.gradient(angular_velocity, dt, axis=0)
 
     tilt_share = GRAVITY * rotation[:, 2, :]
     tilt_share[:, 2] -= GRAVITY
     return MotionReference(
         t=scenario.t, position=position, velocity=velocity, acceleration=acceleration, rotation=rotation,
         angular_velocity=angular_velocity, euler=euler, mode="accel",
-        channels={"translation": translation_share, "tilt": tilt_share,
-                  "angular_acceleration": angular_acceleration},
+        channels={"translation": translation_share, "tilt": tilt_share},
     )
 
 
@@ -528,11 +526,9 @@ def gyro_washout(scenario: Scenario, params: GyroWashoutParams | None = None) ->
         euler = _integrate_euler(np.ascontiguousarray(omega_body), float(dt))
         rotation = euler_zyx_matrices(euler)
     angular_velocity = np.einsum("nij,nj->ni", rotation, omega_body)
-    zeros = np.zeros_like(omega_body)
-    no_force = np.zeros_like(omega_body)
+    zeros = np.zeros_like(omega_body)  # one read-only array serves position, velocity, acceleration, translation
     return MotionReference(
         t=scenario.t, position=zeros, velocity=zeros, acceleration=zeros, rotation=rotation,
         angular_velocity=angular_velocity, euler=euler, mode="gyro",
-        channels={"translation": no_force, "tilt": GRAVITY * rotation[:, 2, :] - np.array([0.0, 0.0, GRAVITY]),
-                  "angular_acceleration": np.gradient(angular_velocity, dt, axis=0)},
+        channels={"translation": zeros, "tilt": GRAVITY * rotation[:, 2, :] - np.array([0.0, 0.0, GRAVITY])},
     )

@@ -120,7 +120,11 @@ def test_exception_in_recompute_is_shown_and_next_change_recomputes(app: Workben
 
 
 def test_export_refuses_failing_verdict_then_draft_and_load_round_trip(app: Workbench) -> None:
-    assert app.result is not None and not app.result.metrics.verdict.passed
+    assert app.result is not None
+    impossible = dataclasses.replace(app.result.params.thresholds, max_nrmse=1e-9)  # make the verdict fail
+    app.set_params(dataclasses.replace(app.result.params, thresholds=impossible))
+    assert app.wait(60)
+    assert not app.result.metrics.verdict.passed
     assert app.export("../../etc/passwd") is None  # refused: verdict fails
     path = app.export("../../etc/passwd", draft=True)
     assert path is not None and path.parent == app.sessions_dir.resolve() and path.name == "etc_passwd.draft.json"
