@@ -93,17 +93,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
     progress = _ProgressBar(enabled=not args.quiet and sys.stderr.isatty())
     try:  # the runner loads the CSV itself, so an hour-long recording is freed once resampled
         result = StagedPipeline(retain=False).run(params, progress=progress)
+        paths = write_outputs(result, args.out, progress=progress)
     finally:
         progress.close()
     for warning in result.scenario.info.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
-    paths = write_outputs(result, args.out)
     judged = result.metrics.verdict
     if not args.quiet:
-        summary = ", ".join(
-            f"{name} NRMSE {100 * m.nrmse:.1f} %" if m.nrmse is not None else f"{name} RMS {m.rms_error:.3g}"
-            for name, m in result.metrics.channels.items()
-        )
+        from .metrics import MODE_CHANNELS
+
+        def describe(name: str) -> str:
+            m = result.metrics.channels[name]
+            if m.nrmse is None:
+                return f"{name} RMS error {m.rms_error:.3g} {m.unit}"
+            limits = result.params.metrics
+            band = "" if m.nrmse_band is None else (
+                f" ({100 * m.nrmse_band:.2f} % in {limits.band_low_hz:g}–{limits.band_hz:g} Hz)"
+            )
+            return f"{name} NRMSE {100 * m.nrmse:.2f} %{band}, coherence {m.mean_coherence:.3f}"
+
+        summary = "; ".join(describe(name) for name in MODE_CHANNELS[result.params.mode])
         print(f"{'PASS' if judged.passed else 'FAIL'}: {summary}")
         for failure in judged.failures:
             print(f"  fail: {failure}")

@@ -6,6 +6,7 @@ import io
 import json
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
@@ -34,7 +35,13 @@ def _check_finite(columns: list[np.ndarray]) -> None:
             raise ValueError("refusing to write non-finite values")  # the pipeline must never produce them
 
 
-def _write_csv(handle: IO[str], header: list[str], columns: list[np.ndarray], fmt: str) -> None:
+def _write_csv(
+    handle: IO[str],
+    header: list[str],
+    columns: list[np.ndarray],
+    fmt: str,
+    progress: Callable[[float], None] | None = None,
+) -> None:
     """Header, then rows in chunks (no full copy of the table in memory, as text or as numbers)."""
     _check_finite(columns)
     handle.write(",".join(header) + "\n")
@@ -42,6 +49,8 @@ def _write_csv(handle: IO[str], header: list[str], columns: list[np.ndarray], fm
     for start in range(0, rows, CHUNK_ROWS):
         block = np.column_stack([column[start : start + CHUNK_ROWS] for column in columns])
         np.savetxt(handle, block, delimiter=",", fmt=fmt)
+        if progress is not None:
+            progress(min(1.0, (start + CHUNK_ROWS) / rows))
 
 
 def _csv_text(header: list[str], columns: list[np.ndarray], fmt: str) -> str:
@@ -120,13 +129,20 @@ def report_dict(result: Result) -> dict[str, Any]:
     )
 
 
-def write_outputs(result: Result, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
-    """Write joints.csv, imu.csv and report.json into ``out_dir`` (created if needed)."""
+def write_outputs(
+    result: Result, out_dir: str | os.PathLike[str], progress: Callable[[str, float], None] | None = None
+) -> dict[str, Path]:
+    """Write joints.csv, imu.csv and report.json into ``out_dir`` (created if needed).
+
+    ``progress(label, fraction)`` is called as the CSV files are written (they dominate on hour-long runs).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"joints": out / "joints.csv", "imu": out / "imu.csv", "report": out / "report.json"}
     for key, table in (("joints", _joints_table), ("imu", _imu_table)):
+        label = f"writing {paths[key].name}"
+        report = None if progress is None else (lambda fraction, label=label: progress(label, fraction))
         with atomic_open(paths[key]) as handle:
-            _write_csv(handle, *table(result))
+            _write_csv(handle, *table(result), progress=report)
     atomic_write_text(paths["report"], json.dumps(report_dict(result), indent=2, allow_nan=False) + "\n")
     return paths

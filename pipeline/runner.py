@@ -137,15 +137,20 @@ class StagedPipeline:
         soon as the next one no longer needs them)."""
         self.retain = retain
         self._cache: dict[str, tuple[Any, Any]] = {}
+        self._progress: StageProgress | None = None  # of the run in progress (one run at a time)
 
     def _stage(self, name: str, key: Any, compute: Callable[[], Any], timings: dict[str, float]) -> Any:
         cached = self._cache.get(name)
         if cached is not None and cached[0] == key:
             timings[name] = 0.0
             return cached[1]
+        if self._progress is not None:
+            self._progress(name, 0.0)
         start = time.perf_counter()
         value = compute()
         timings[name] = time.perf_counter() - start
+        if self._progress is not None:
+            self._progress(name, 1.0)
         if self.retain:
             self._cache[name] = (key, value)
         return value
@@ -158,6 +163,7 @@ class StagedPipeline:
     ) -> Result:
         """Run every stage for ``params`` (and ``scenario``, else the one ``params.scenario`` names)."""
         timings: dict[str, float] = {}
+        self._progress = progress
 
         def report(stage: str) -> Callable[[float], None] | None:
             return None if progress is None else (lambda fraction: progress(stage, fraction))
