@@ -168,3 +168,11 @@ def test_atomic_writes_get_ordinary_permissions(tmp_path):
     target.chmod(0o640)
     atomic_write_text(target, "y")
     assert stat.S_IMODE(target.stat().st_mode) == 0o640
+
+
+def test_shipped_default_set_matches_the_code_defaults():
+    """sessions/default.json is the documented default; regenerate it with save_params(ParameterSet(), ...)."""
+    from pathlib import Path
+
+    shipped = Path(__file__).resolve().parents[1] / "sessions" / "default.json"
+    assert load_params(shipped) == ParameterSet()
