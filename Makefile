@@ -12,6 +12,7 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/workbench warmup
 	touch $(STAMP)
 
 # Debian's Chromium for the browser test (test tools cannot download their own browsers here).

@@ -41,6 +41,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     sub.add_parser("robots", help="list the robots")
+    sub.add_parser("warmup", help="compile the numerical kernels into numba's cache (make does this once)")
     serve = sub.add_parser("serve", help="start the browser workbench")
     serve.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1: this machine only)")
     serve.add_argument("--port", type=int, default=8080)
@@ -141,6 +142,24 @@ def _cmd_robots() -> int:
     return EXIT_OK
 
 
+def _cmd_warmup() -> int:
+    import dataclasses as dc
+
+    from .params import ParameterSet
+    from .runner import StagedPipeline
+
+    start = time.perf_counter()
+    base = ParameterSet()
+    short = dc.replace(base.scenario, name="tilt-step", duration=3.0)
+    for mode in ("accel", "gyro"):
+        for variant in ("quaternion", "manipulability"):
+            for gradient in ("analytic", "numeric"):
+                clik = dc.replace(base.clik, variant=variant, gradient=gradient)
+                StagedPipeline(retain=False).run(dc.replace(base, mode=mode, scenario=short, clik=clik))
+    print(f"numerical kernels ready ({time.perf_counter() - start:.1f} s)")
+    return EXIT_OK
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     from app.workbench import serve
 
@@ -161,6 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_scenarios()
         if args.command == "robots":
             return _cmd_robots()
+        if args.command == "warmup":
+            return _cmd_warmup()
         return _cmd_serve(args)
     except WorkbenchError as exc:
         print(f"error: {exc}", file=sys.stderr)
