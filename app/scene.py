@@ -53,6 +53,8 @@ class ArmView:
         self._robot_name: str | None = None
         self._index_map = np.arange(6)
         self._result: Result | None = None
+        # Shadows cost a second render pass every frame; software WebGL (no GPU) then lags the whole page.
+        server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         server.scene.add_grid("/grid", width=3.0, height=3.0, cell_size=0.1, position=(0.5, 0.0, 0.0))
         self.sensor = server.scene.add_frame("/sensor", axes_length=0.12, axes_radius=0.006)
         self.target = server.scene.add_frame(

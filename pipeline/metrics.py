@@ -14,6 +14,7 @@ manipulability, CLIK tracking error. A verdict compares them with the thresholds
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
@@ -122,12 +123,17 @@ class MetricsResult:
         }
 
 
+@functools.lru_cache(maxsize=32)
+def _butterworth(cutoff_hz: float, kind: str, sample_rate: float) -> np.ndarray:
+    """4th-order Butterworth sections (designed once per cutoff and rate: live tuning reruns the metrics)."""
+    return signal.butter(4, cutoff_hz, btype=kind, fs=sample_rate, output="sos")  # callers must not modify it
+
+
 def _lowpass(values: np.ndarray, cutoff_hz: float, sample_rate: float) -> np.ndarray:
     nyquist = 0.5 * sample_rate
     if cutoff_hz >= 0.95 * nyquist:
         return np.array(values, dtype=float)
-    sos = signal.butter(4, cutoff_hz, btype="low", fs=sample_rate, output="sos")
-    return signal.sosfiltfilt(sos, values, axis=0)
+    return signal.sosfiltfilt(_butterworth(cutoff_hz, "low", sample_rate), values, axis=0)
 
 
 def band_limited(values: np.ndarray, params: MetricsParams, sample_rate: float) -> np.ndarray:
@@ -138,8 +144,7 @@ def band_limited(values: np.ndarray, params: MetricsParams, sample_rate: float) 
 def _highpass(values: np.ndarray, cutoff_hz: float, sample_rate: float) -> np.ndarray:
     if cutoff_hz <= 0:
         return values - values.mean(axis=0)
-    sos = signal.butter(4, cutoff_hz, btype="high", fs=sample_rate, output="sos")
-    return signal.sosfiltfilt(sos, values, axis=0)
+    return signal.sosfiltfilt(_butterworth(cutoff_hz, "high", sample_rate), values, axis=0)
 
 
 def _nrmse(reference: np.ndarray, reproduced: np.ndarray) -> tuple[float, float | None]:
