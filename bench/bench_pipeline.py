@@ -37,12 +37,12 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
-from pipeline.clik import ClikParams, TaskReference, run_clik, run_clik_reference, task_reference  # noqa: E402
+from pipeline.clik import ClikParams, TaskReference, motion_task, run_clik, run_clik_reference  # noqa: E402
 from pipeline.fastkin import virtual_imu_fast, warm_up  # noqa: E402
 from pipeline.imu import joint_derivatives, virtual_imu_pinocchio  # noqa: E402
 from pipeline.params import ParameterSet, save_params  # noqa: E402
 from pipeline.robots import load_robot  # noqa: E402
-from pipeline.runner import StagedPipeline  # noqa: E402
+from pipeline.runner import StagedPipeline, controller_rate_scenario  # noqa: E402
 from pipeline.scenarios import make_scenario  # noqa: E402
 from pipeline.washout import accel_washout, gyro_washout  # noqa: E402
 
@@ -126,24 +126,11 @@ def bench_scenario(name: str, repeats: int, baseline_repeats: int, baseline_seco
     duration = scenario.duration
     params = pipeline_params(name)
     robot = load_robot(params.robot.name)
-    neutral = robot.sensor_placement(robot.neutral_q)
-    accel_time, accel_motion = median_time(lambda: accel_washout(scenario, params.accel_washout), repeats)
-    gyro_time, gyro_motion = median_time(lambda: gyro_washout(scenario, params.gyro_washout), repeats)
-
-    def make_task(motion: Any) -> TaskReference:
-        return task_reference(
-            motion.t,
-            motion.position,
-            motion.velocity,
-            motion.rotation,
-            motion.angular_velocity,
-            motion.mode,
-            neutral,
-            PERIOD,
-        )
-
-    task_time, accel_task = median_time(lambda: make_task(accel_motion), repeats)
-    gyro_task = make_task(gyro_motion)
+    resample_time, on_grid = median_time(lambda: controller_rate_scenario(scenario, params), repeats)
+    accel_time, accel_motion = median_time(lambda: accel_washout(on_grid, params.accel_washout), repeats)
+    gyro_time, gyro_motion = median_time(lambda: gyro_washout(on_grid, params.gyro_washout), repeats)
+    task_time, accel_task = median_time(lambda: motion_task(accel_motion, robot, params.clik), repeats)
+    gyro_task = motion_task(gyro_motion, robot, params.clik)
     steps = accel_task.t.shape[0]
 
     table = Table(
@@ -154,12 +141,16 @@ def bench_scenario(name: str, repeats: int, baseline_repeats: int, baseline_seco
     )
     for label, seconds in (
         ("scenario generation (make_scenario)", generation),
+        ("resample to the controller rate (anti-aliased)", resample_time),
         ("washout, accel mode", accel_time),
         ("washout, gyro mode", gyro_time),
-        ("task reference (resample to 2 ms, slerp)", task_time),
+        ("task reference (step feed-forward)", task_time),
     ):
         table.row(label, seconds * 1e3, seconds / steps * 1e6, duration / seconds)
-    results.update(scenario_s=generation, washout_accel_s=accel_time, washout_gyro_s=gyro_time, task_s=task_time)
+    results.update(
+        scenario_s=generation, resample_s=resample_time, washout_accel_s=accel_time, washout_gyro_s=gyro_time,
+        task_s=task_time,
+    )
 
     baseline_steps = int(round(baseline_seconds / PERIOD))
     clik_rows = []

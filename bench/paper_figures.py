@@ -59,7 +59,9 @@ def main() -> None:
                 )
                 print("  stage wall time: " + ", ".join(f"{k} {1000 * v:.0f} ms" for k, v in result.timings.items()))
                 verdict = result.metrics.verdict
-                print(f"  verdict: {'PASS' if verdict.passed else 'FAIL'}" + "".join(f"\n    - {f}" for f in verdict.failures))
+                print(f"  verdict: {'PASS' if verdict.passed else 'FAIL'}")
+                for failure in verdict.failures:
+                    print(f"    - {failure}")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
 import numba
 import numpy as np
@@ -38,6 +38,17 @@ from .paramtypes import frozen_params
 from .robots import Robot
 
 ProgressCallback = Callable[[float], None]
+
+
+class MotionLike(Protocol):
+    """What the CLIK needs of a washout motion (pipeline.washout.MotionReference has it)."""
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    rotation: np.ndarray
+    angular_velocity: np.ndarray
+    mode: Literal["accel", "gyro"]
 
 
 @frozen_params
@@ -193,6 +204,22 @@ def rotation_increments(rotation: np.ndarray) -> np.ndarray:
             continue
         out[k, 0], out[k, 1], out[k, 2] = factor * vx, factor * vy, factor * vz
     return out
+
+
+def motion_task(motion: MotionLike, robot: Robot, params: ClikParams) -> TaskReference:
+    """The CLIK task of a washout motion (:class:`pipeline.washout.MotionReference`): on the controller grid,
+    placed at the robot's neutral sensor pose, with the chosen feed-forward."""
+    return task_reference(
+        motion.t,
+        motion.position,
+        motion.velocity,
+        motion.rotation,
+        motion.angular_velocity,
+        motion.mode,
+        robot.sensor_placement(robot.neutral_q),
+        params.period,
+        params.feedforward,
+    )
 
 
 def quaternion_error(rotation_desired: np.ndarray, rotation_actual: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .clik import ClikResult, run_clik, task_reference
+from .clik import ClikResult, motion_task, run_clik
 from .imu import ImuResult, joint_derivatives, virtual_imu
 from .metrics import (
     MetricsResult,
@@ -196,22 +196,12 @@ class StagedPipeline:
             timings,
         )
 
-        def compute_clik() -> ClikResult:
-            neutral = robot.sensor_placement(robot.neutral_q)
-            task = task_reference(
-                motion.t,
-                motion.position,
-                motion.velocity,
-                motion.rotation,
-                motion.angular_velocity,
-                motion.mode,
-                neutral,
-                params.clik.period,
-                params.clik.feedforward,
-            )
-            return run_clik(robot, task, params.clik, progress=report("clik"))
-
-        clik: ClikResult = self._stage("clik", (motion, robot, params.clik), compute_clik, timings)
+        clik: ClikResult = self._stage(
+            "clik",
+            (motion, robot, params.clik),
+            lambda: run_clik(robot, motion_task(motion, robot, params.clik), params.clik, progress=report("clik")),
+            timings,
+        )
 
         def compute_imu() -> tuple[ImuResult, np.ndarray, np.ndarray]:
             velocity, acceleration = joint_derivatives(clik.q, params.clik.period)
