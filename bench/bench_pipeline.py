@@ -42,7 +42,7 @@ from pipeline.fastkin import virtual_imu_fast, warm_up  # noqa: E402
 from pipeline.imu import joint_derivatives, virtual_imu_pinocchio  # noqa: E402
 from pipeline.params import ParameterSet, save_params  # noqa: E402
 from pipeline.robots import load_robot  # noqa: E402
-from pipeline.runner import StagedPipeline, controller_rate_scenario  # noqa: E402
+from pipeline.runner import STAGES, StagedPipeline, controller_rate_scenario  # noqa: E402
 from pipeline.scenarios import make_scenario  # noqa: E402
 from pipeline.washout import accel_washout, gyro_washout  # noqa: E402
 
@@ -53,7 +53,6 @@ TARGET_SPEEDUP = 10.0
 TARGET_PIPELINE_120S = 0.5  # s
 TARGET_HOUR_WALL = 60.0  # s
 TARGET_HOUR_RSS_GIB = 2.0
-STAGES = ("scenario", "washout", "robot", "clik", "imu", "metrics")
 CLIK_CASES = (  # (label, variant, gradient, mode)
     ("manipulability / analytic / accel", "manipulability", "analytic", "accel"),
     ("manipulability / numeric  / accel", "manipulability", "numeric", "accel"),

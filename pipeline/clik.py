@@ -53,7 +53,13 @@ class MotionLike(Protocol):
 
 @frozen_params
 class ClikParams:
-    """CLIK gains and settings (paper eq. 3, 11, 13)."""
+    """CLIK gains and settings (paper eq. 3, 11, 13).
+
+    ``yaw_return_gain`` defaults high (30 1/s): in accel mode a yawed sensor mixes the x and y translation
+    channels, and on ``traction`` the yaw drift the manipulability gradient causes with k_ψ = 2 (0.39°) cut the
+    minimum fx coherence (0.2–10 Hz) to 0.93; with 30 the drift is 0.06° and the coherence 0.997, while the
+    gradient still pushes the arm away from singular poses, where it grows.
+    """
 
     variant: Literal["quaternion", "manipulability"] = "manipulability"
     period: float = Field(0.002, gt=1e-4, le=0.02)  # s, controller period T
@@ -63,7 +69,7 @@ class ClikParams:
     null_space_gain: float = Field(0.5, ge=0, le=100)  # k_0 of eq. (13), rad/s per unit of ∇w
     gradient: Literal["analytic", "numeric"] = "analytic"  # ∇w via kinematic Hessians or eq. (14)
     gradient_step: float = Field(1e-6, gt=0, le=1e-2)  # Δq of eq. (14), rad
-    yaw_return_gain: float = Field(2.0, ge=0, le=1000)  # k_ψ, 1/s (accel mode, manipulability variant)
+    yaw_return_gain: float = Field(30.0, ge=0, le=1000)  # k_ψ, 1/s (accel mode, manipulability variant)
     position_return_gain: float = Field(2.0, ge=0, le=1000)  # k_p0, 1/s (gyro mode, manipulability variant)
     null_space_ramp: float = Field(1.0, ge=0, le=60)  # s over which the null-space term fades in (0 = at once)
     feedforward: Literal["step", "instant"] = "step"  # see task_reference
