@@ -101,6 +101,12 @@ def washout_panel(gui: viser.GuiApi, washout: dict[str, Any]) -> list[Binding]:
         split = gui.add_dropdown("split", ("complementary", "classical"), initial_value=washout["split"],
                                  hint="complementary: tilt carries exactly what translation does not")
         bindings.append(Binding(("accel_washout", "split"), split))
+        rolloff = gui.add_dropdown("tilt roll-off (complementary)", ("1/f²", "1/f"),
+                                   initial_value="1/f²" if washout["tilt_rolloff"] == 2 else "1/f",
+                                   hint="1/f²: a lead zero in the translation high-pass keeps vibration off the tilt")
+        bindings.append(Binding(("accel_washout", "tilt_rolloff"), rolloff,
+                                to_ui=lambda order: "1/f²" if order == 2 else "1/f",
+                                from_ui=lambda label: 2 if label == "1/f²" else 1))
         bindings.append(log_hz_slider(gui, ("accel_washout", "drift_cutoff_hz"), "drift cutoff",
                                       washout["drift_cutoff_hz"], low_hz=0.01, high_hz=2.0))
         drift_damping = gui.add_slider("drift damping ζ_d (–)", min=0.1, max=3.0, step=0.05,
@@ -129,10 +135,21 @@ def clik_panel(gui: viser.GuiApi, clik: dict[str, Any]) -> list[Binding]:
         k0 = gui.add_slider("null-space gain k0 (rad/s)", min=0.0, max=10.0, step=0.1,
                             initial_value=float(clik["null_space_gain"]),
                             hint="manipulability gradient gain (manipulability-optimised variant)")
+        yaw_return = gui.add_slider("yaw return gain kψ (1/s)", min=0.0, max=100.0, step=0.5,
+                                    initial_value=float(clik["yaw_return_gain"]),
+                                    hint="accel mode, manipulability variant: keeps the free yaw near 0")
+        position_return = gui.add_slider("position return gain (1/s)", min=0.0, max=100.0, step=0.5,
+                                         initial_value=float(clik["position_return_gain"]),
+                                         hint="gyro mode, manipulability variant: keeps the free position near P(0)")
+        feedforward = gui.add_dropdown("feed-forward", ("step", "instant"), initial_value=clik["feedforward"],
+                                       hint="step: exact reference increment per period; instant: eq. 3 as written")
         period = gui.add_slider("controller period (ms)", min=0.5, max=20.0, step=0.5,
                                 initial_value=float(clik["period"]) * 1000.0,
                                 hint="Kp × period and Ko × period must stay below 1")
     return [
+        Binding(("clik", "yaw_return_gain"), yaw_return, to_ui=float, from_ui=float),
+        Binding(("clik", "position_return_gain"), position_return, to_ui=float, from_ui=float),
+        Binding(("clik", "feedforward"), feedforward),
         Binding(("clik", "variant"), variant, to_ui, from_ui),
         Binding(("clik", "position_gain"), kp, to_ui=float, from_ui=float),
         Binding(("clik", "orientation_gain"), ko, to_ui=float, from_ui=float),
