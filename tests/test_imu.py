@@ -91,3 +91,22 @@ def test_rotation_oracle_is_consistent():
     _, r1 = _fk(robot, q0 + 1e-5 * np.ones(6))
     skew = np.real(logm(r1 @ r0.T))
     assert np.allclose(skew, -skew.T, atol=1e-12)
+
+
+def test_spatial_acceleration_would_miss_the_velocity_term():
+    """DESIGN.md's pitfall, shown: getFrameAcceleration (spatial) differs from the finite-difference oracle by
+    ω×v, while getFrameClassicalAcceleration matches it (so the oracle can tell the two apart)."""
+    robot = load_robot("smart_six")
+    data = robot.new_data()
+    q0 = robot.neutral_q + np.array([0.2, -0.1, 0.15, 0.3, -0.2, 0.1])
+    v = np.array([0.8, -0.5, 0.6, 1.0, -0.7, 0.9])
+    pin.forwardKinematics(robot.model, data, q0, v, np.zeros(6))
+    pin.updateFramePlacements(robot.model, data)
+    spatial = pin.getFrameAcceleration(robot.model, data, robot.sensor_frame_id, pin.LOCAL).linear
+    classical = pin.getFrameClassicalAcceleration(robot.model, data, robot.sensor_frame_id, pin.LOCAL).linear
+    h = 1e-4
+    p = [_fk(robot, q0 + k * h * v)[0] for k in (-1, 0, 1)]
+    rotation = _fk(robot, q0)[1]
+    oracle = rotation.T @ (p[2] - 2 * p[1] + p[0]) / h**2  # q̈ = 0: the acceleration is all velocity terms
+    np.testing.assert_allclose(classical, oracle, atol=1e-5)
+    assert np.linalg.norm(spatial - oracle) > 0.1
