@@ -53,6 +53,7 @@ class ArmView:
         self._robot_name: str | None = None
         self._index_map = np.arange(6)
         self._result: Result | None = None
+        self._lock = threading.RLock()  # show() runs on the worker thread, set_time() also on the playback thread
         # Shadows cost a second render pass every frame; software WebGL (no GPU) then lags the whole page.
         server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         server.scene.add_grid("/grid", width=3.0, height=3.0, cell_size=0.1, position=(0.5, 0.0, 0.0))
@@ -65,22 +66,23 @@ class ArmView:
 
     def show(self, result: Result) -> None:
         """Display ``result`` (reloading the arm only when the robot changed)."""
-        spec = result.robot.spec
-        if spec.name != self._robot_name:
-            if self._urdf is not None:
-                self._urdf.remove()
-            self._urdf = ViserUrdf(self.server, load_display_urdf(spec), root_node_name="/robot")
-            self._index_map = joint_index_map(self._urdf.get_actuated_joint_names(), result.robot.joint_names)
-            self._robot_name = spec.name
-        self._result = result
-        points = minmax_path(result.imu.sensor_position)
-        self.path = self.server.scene.add_line_segments(
-            "/sensor_path",
-            points=np.stack([points[:-1], points[1:]], axis=1).astype(np.float32),
-            colors=(255, 140, 0),
-            thickness=2.0,
-            thickness_units="screen",
-        )
+        with self._lock:
+            spec = result.robot.spec
+            if spec.name != self._robot_name:
+                if self._urdf is not None:
+                    self._urdf.remove()
+                self._urdf = ViserUrdf(self.server, load_display_urdf(spec), root_node_name="/robot")
+                self._index_map = joint_index_map(self._urdf.get_actuated_joint_names(), result.robot.joint_names)
+                self._robot_name = spec.name
+            self._result = result
+            points = decimate_path(result.imu.sensor_position)
+            self.path = self.server.scene.add_line_segments(
+                "/sensor_path",
+                points=np.stack([points[:-1], points[1:]], axis=1).astype(np.float32),
+                colors=(255, 140, 0),
+                thickness=2.0,
+                thickness_units="screen",
+            )
 
     @property
     def samples(self) -> int:
@@ -88,6 +90,10 @@ class ArmView:
 
     def set_time(self, t: float) -> list[str]:
         """Pose everything at time ``t`` (s); return the near-limit warnings at that instant."""
+        with self._lock:
+            return self._pose(t)
+
+    def _pose(self, t: float) -> list[str]:
         result = self._result
         if result is None or self._urdf is None:
             return []
@@ -107,7 +113,7 @@ class ArmView:
         return flagged
 
 
-def minmax_path(points: np.ndarray, max_points: int = PATH_SEGMENTS) -> np.ndarray:
+def decimate_path(points: np.ndarray, max_points: int = PATH_SEGMENTS) -> np.ndarray:
     """Every k-th point of a path (last point kept) so that at most ``max_points`` remain."""
     step = max(1, int(np.ceil(points.shape[0] / max_points)))
     out = points[::step]

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import tempfile
 import threading
 import time
@@ -83,7 +84,7 @@ class Workbench:
         self.last_elapsed: float | None = None
         self.results = 0  # results shown so far
         self._lock = threading.RLock()
-        self._syncing = False
+        self._mirroring = threading.local()  # per thread: GUI values being mirrored, their callbacks ignored
         self._near_limit: list[str] = []
         self._scenario_paths: dict[str, str] = {}  # dropdown label → CSV path of uploaded scenarios
 
@@ -171,15 +172,23 @@ class Workbench:
 
     # --------------------------------------------------------------------------------------- state changes
 
+    @property
+    def _syncing(self) -> bool:
+        """True while *this* thread mirrors the state onto the controls. Thread-local: viser runs the callbacks
+        of a value assigned from Python synchronously in the assigning thread, while a browser edit arrives on
+        viser's thread pool — so the playback or worker thread mirroring never swallows a user's edit."""
+        return getattr(self._mirroring, "active", False)
+
     @contextlib.contextmanager
     def _quiet(self) -> Iterator[None]:
         """Assign GUI values without their callbacks storing anything (used to mirror the state)."""
         with self._lock:
-            previous, self._syncing = self._syncing, True
+            previous = self._syncing
+            self._mirroring.active = True
             try:
                 yield
             finally:
-                self._syncing = previous
+                self._mirroring.active = previous
 
     def _on_control(self, binding: Binding, client: viser.ClientHandle | None) -> None:
         if self._syncing:
@@ -267,12 +276,17 @@ class Workbench:
         except WorkbenchError as exc:
             self._notify("CSV not loaded", f"{filename}: {exc}", "red", client)
             return False
-        uploads.mkdir(parents=True, exist_ok=True)
-        target = uploads / f"{stem}.csv"
+        # the content digest in the name: a re-upload under the same name is a new scenario, never a stale cache hit
+        target = uploads / f"{stem}-{hashlib.sha256(content).hexdigest()[:10]}.csv"
         from pipeline.fileio import atomic_open
 
-        with atomic_open(target, "wb", encoding=None) as handle:
-            handle.write(content)
+        try:
+            uploads.mkdir(parents=True, exist_ok=True)
+            with atomic_open(target, "wb", encoding=None) as handle:
+                handle.write(content)
+        except OSError as exc:
+            self._notify("CSV not stored", f"{target}: {exc.strerror or exc}; check the sessions folder", "red", client)
+            return False
         with self._lock:
             self.state["scenario"]["name"] = str(target)
             with self._quiet():

@@ -174,7 +174,7 @@ def test_bad_csv_keeps_the_previous_scenario(app: Workbench, tmp_path: Path) -> 
     assert app.use_csv("flat.csv", f"t,fx,fy,fz,wx,wy,wz\n{rows}\n".encode())
     assert app.wait(60)
     assert app.result is not before and app.result.scenario.n == t.size
-    assert binding(app, "scenario", "name").handle.value == "file: flat.csv"
+    assert binding(app, "scenario", "name").handle.value.startswith("file: flat-")  # name + content digest
 
 
 def test_reset_restores_defaults_but_keeps_the_scenario(app: Workbench) -> None:
@@ -202,3 +202,47 @@ def test_bode_of_complementary_path_is_flat() -> None:
     path_x = magnitude[labels.index("path x (transl.+tilt)")]
     assert np.allclose(path_x, 0.0, atol=1e-6)
     assert len(magnitude) == len(labels) == len(phase)
+
+
+def test_an_edit_from_another_thread_is_not_swallowed_while_the_state_is_mirrored(app: Workbench) -> None:
+    """A browser edit (viser's thread pool) arriving while the playback/worker thread mirrors values is kept."""
+    import threading
+
+    gain = binding(app, "accel_washout", "translation_x", "gain")
+    mirroring = threading.Event()
+    release = threading.Event()
+
+    def mirror() -> None:
+        with app._quiet():
+            mirroring.set()
+            release.wait(10)
+
+    holder = threading.Thread(target=mirror)
+    holder.start()
+    assert mirroring.wait(10)
+    editor = threading.Thread(target=lambda: setattr(gain.handle, "value", 0.55))
+    editor.start()
+    release.set()
+    editor.join(10)
+    holder.join(10)
+    assert app.wait(60)
+    assert app.state["accel_washout"]["translation_x"]["gain"] == 0.55
+    assert app.result.params.accel_washout.translation_x.gain == 0.55
+
+
+def test_reuploading_a_csv_under_the_same_name_uses_the_new_data(app: Workbench, tmp_path: Path) -> None:
+    from pipeline.csvio import save_csv
+    from pipeline.scenarios import make_scenario
+
+    base = make_scenario("tilt-step", sample_rate=500.0, duration=12.0)
+    first = tmp_path / "first.csv"
+    save_csv(base, first)
+    second_scenario = dataclasses.replace(base, specific_force=base.specific_force * np.array([-1.0, 1.0, 1.0]))
+    second = tmp_path / "second.csv"
+    save_csv(second_scenario, second)
+    assert app.use_csv("run.csv", first.read_bytes())
+    assert app.wait(60)
+    assert app.result.reference[-1, 0] == pytest.approx(0.3, abs=1e-3)
+    assert app.use_csv("run.csv", second.read_bytes())
+    assert app.wait(60)
+    assert app.result.reference[-1, 0] == pytest.approx(-0.3, abs=1e-3)
