@@ -486,7 +486,7 @@ def serve(host: str = "127.0.0.1", port: int = 8080, params_path: str | None = N
     ensure_default_session()
     server = viser.ViserServer(host=host, port=port)
     app = build_workbench(server, params)
-    print(f"Washout Workbench on http://{host}:{port} — Ctrl-C to stop")
+    print(f"Washout Workbench on http://{host}:{server.get_port()} — Ctrl-C to stop")
     try:
         while True:
             time.sleep(3600)

@@ -22,6 +22,16 @@ from .errors import WorkbenchError
 EXIT_OK, EXIT_BAD_INPUT, EXIT_VERDICT_FAILED = 0, 2, 3
 
 
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number; use 1–65535") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} is not a port number; use 1–65535")
+    return value
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2 (argparse's default is also 2)
         self.exit(EXIT_BAD_INPUT, f"error: {message} (see `workbench {self.prog.split()[-1]} --help`)\n")
@@ -44,7 +54,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sub.add_parser("warmup", help="compile the numerical kernels into numba's cache (make does this once)")
     serve = sub.add_parser("serve", help="start the browser workbench")
     serve.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1: this machine only)")
-    serve.add_argument("--port", type=int, default=8080)
+    serve.add_argument("--port", type=_port, default=8080, help="TCP port (default 8080; the next free one if taken)")
     serve.add_argument("--params", help="parameter set or saved session to start from")
     return parser
 
@@ -143,19 +153,17 @@ def _cmd_robots() -> int:
 
 
 def _cmd_warmup() -> int:
-    import dataclasses as dc
-
     from .params import ParameterSet
     from .runner import StagedPipeline
 
     start = time.perf_counter()
     base = ParameterSet()
-    short = dc.replace(base.scenario, name="tilt-step", duration=3.0)
+    short = dataclasses.replace(base.scenario, name="tilt-step", duration=6.0)
     for mode in ("accel", "gyro"):
         for variant in ("quaternion", "manipulability"):
             for gradient in ("analytic", "numeric"):
-                clik = dc.replace(base.clik, variant=variant, gradient=gradient)
-                StagedPipeline(retain=False).run(dc.replace(base, mode=mode, scenario=short, clik=clik))
+                clik = dataclasses.replace(base.clik, variant=variant, gradient=gradient)
+                StagedPipeline(retain=False).run(dataclasses.replace(base, mode=mode, scenario=short, clik=clik))
     print(f"numerical kernels ready ({time.perf_counter() - start:.1f} s)")
     return EXIT_OK
 
@@ -185,6 +193,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _cmd_serve(args)
     except WorkbenchError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # e.g. --out under a file, a read-only folder, a full disk
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}; check the path and its permissions", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

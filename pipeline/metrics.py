@@ -330,6 +330,11 @@ def verdict(
             failures.append(
                 f"{name}: mean coherence {metric.mean_coherence:.3f} over {band} below {thresholds.min_coherence:.2f}"
             )
+    if all(channels[name].nrmse is None for name in MODE_CHANNELS[mode]):
+        failures.append(
+            f"none of the judged channels ({', '.join(MODE_CHANNELS[mode])}) varies in this run: there is nothing "
+            "to validate; choose a run with motion on them"
+        )
     if mode == "accel" and channels["fz"].nrmse is not None:
         warnings.append(
             f"fz: NRMSE {100 * channels['fz'].nrmse:.0f} % — accel mode cannot reproduce sustained vertical "

@@ -17,7 +17,7 @@ from typing import Any, Literal
 from pydantic import Field
 
 from .clik import ClikParams
-from .errors import ParameterError
+from .errors import InputError, ParameterError
 from .fileio import atomic_write_text
 from .metrics import MetricsParams, Thresholds
 from .paramtypes import frozen_params, validate
@@ -63,7 +63,7 @@ class ParameterSet:
 
     def __post_init__(self) -> None:
         if self.schema_version != SCHEMA_VERSION:
-            raise ValueError(f"must be {SCHEMA_VERSION} after migration")
+            raise ValueError(f"schema_version must be {SCHEMA_VERSION} (older files are migrated when loaded)")
 
 
 def _migrate_v0(data: dict[str, Any]) -> dict[str, Any]:
@@ -129,6 +129,21 @@ def load_params(path: str | os.PathLike[str]) -> ParameterSet:
 def save_params(params: ParameterSet, path: str | os.PathLike[str]) -> None:
     """Write the parameter set as JSON atomically."""
     atomic_write_text(path, json.dumps(params_to_dict(params), indent=2) + "\n")
+
+
+MIN_JUDGED_SECONDS = 1.0
+"""What must remain of a run once ``metrics.trim`` is cut from both ends."""
+
+
+def check_run_length(params: ParameterSet, duration: float, name: str) -> None:
+    """Refuse a run too short to be judged (the zero-phase band filters and the spectra need data)."""
+    needed = 2.0 * params.metrics.trim + MIN_JUDGED_SECONDS
+    if duration < needed:
+        raise InputError(
+            f"scenario {name!r}: {duration:.2f} s is too short to judge (needs at least {needed:g} s: "
+            f"metrics.trim {params.metrics.trim:g} s at each end + {MIN_JUDGED_SECONDS:g} s); use a longer run "
+            "or lower metrics.trim"
+        )
 
 
 def check_against_sample_rate(params: ParameterSet, sample_rate: float) -> None:

@@ -23,7 +23,7 @@ from .metrics import (
     signal_metrics,
     verdict,
 )
-from .params import ParameterSet, check_against_sample_rate
+from .params import ParameterSet, check_against_sample_rate, check_run_length
 from .robots import Robot, load_robot
 from .scenarios import Scenario, make_scenario
 from .washout import MotionReference, accel_washout, gyro_washout
@@ -178,6 +178,7 @@ class StagedPipeline:
         )
         del resample_key  # with retain=False nothing holds the input-rate scenario any more
         check_against_sample_rate(params, scenario.sample_rate)
+        check_run_length(params, scenario.duration, scenario.name)
         scenario_key = scenario  # identity: Scenario compares by identity
 
         washout_params = params.accel_washout if params.mode == "accel" else params.gyro_washout

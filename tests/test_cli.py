@@ -104,3 +104,34 @@ def test_listing_commands_and_console_script(capsys):
     assert "smart_six" in out and "ur5" in out
     completed = subprocess.run([sys.executable, "-m", "pipeline.cli", "scenarios"], capture_output=True, text=True)
     assert completed.returncode == 0 and "traction" in completed.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["serve", "--port", "99999"], "not a port number"),
+        (["serve", "--port", "http"], "not a port number"),
+    ],
+)
+def test_serve_arguments_are_checked(args, fragment, capsys):
+    assert main(args) == 2
+    assert fragment in capsys.readouterr().err
+
+
+def test_unwritable_output_folder_exits_2(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code = main(["run", "--scenario", "braking", "--params", _short_params(tmp_path), "--out", str(blocker / "o"),
+                 "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.startswith("error: ") and "\n" not in err and "Traceback" not in err
+
+
+def test_too_short_a_run_exits_2_with_the_reason(tmp_path, capsys):
+    data = params_to_dict(ParameterSet())
+    data["scenario"]["duration"] = 0.5
+    path = tmp_path / "short.json"
+    path.write_text(json.dumps(data))
+    code = main(["run", "--scenario", "braking", "--params", str(path), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "too short to judge" in err and "metrics.trim" in err
