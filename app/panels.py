@@ -132,7 +132,7 @@ def clik_panel(gui: viser.GuiApi, clik: dict[str, Any]) -> list[Binding]:
                             initial_value=float(clik["orientation_gain"]))
         k = gui.add_slider("damping k (–)", min=0.0, max=0.05, step=0.0005, initial_value=float(clik["damping"]),
                            hint="damping of the pseudo-inverse Jᵀ(JJᵀ + k²I)⁻¹")
-        k0 = gui.add_slider("null-space gain k0 (rad/s)", min=0.0, max=10.0, step=0.1,
+        k0 = gui.add_slider("null-space gain k0 (rad/s per unit of ∇w)", min=0.0, max=10.0, step=0.1,
                             initial_value=float(clik["null_space_gain"]),
                             hint="manipulability gradient gain (manipulability-optimised variant)")
         yaw_return = gui.add_slider("yaw return gain kψ (1/s)", min=0.0, max=100.0, step=0.5,
@@ -168,7 +168,7 @@ def setup_panel(
         scenario = gui.add_dropdown("scenario", scenario_options, initial_value=params["scenario"]["name"])
         upload = gui.add_upload_button("Upload CSV (t,fx,fy,fz,wx,wy,wz)", icon=viser.Icon.UPLOAD, mime_type=".csv")
         duration = gui.add_number("duration (s, 0 = whole run)", float(params["scenario"]["duration"] or 0.0),
-                                  min=0.0, max=86400.0, step=1.0)
+                                  min=0.0, max=86400.0, step=1.0, hint="built-in runs only; a CSV plays whole")
         mode = gui.add_dropdown("mode", tuple(MODES), initial_value=mode_to_ui(params["mode"]))
         robot = gui.add_dropdown("robot", robots, initial_value=params["robot"]["name"])
         integration = gui.add_dropdown("gyro integration", ("so3", "euler"),

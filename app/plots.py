@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import control
 import numpy as np
 
+from pipeline.filters import evaluate_tf
 from pipeline.metrics import CHANNEL_UNITS, CHANNELS
 from pipeline.washout import AccelWashoutParams, accel_path_tf, drift_tf, tilt_tf, translation_tf
 
@@ -70,12 +70,6 @@ def channel_data(t: np.ndarray, reference: np.ndarray, reproduced: np.ndarray, i
     return minmax_decimate(t, [ref, rep, rep - ref]), labels
 
 
-def _frequency_response(system: control.TransferFunction, hz: np.ndarray) -> np.ndarray:
-    num, den = (np.asarray(c[0][0], dtype=float) for c in control.tfdata(system))
-    s = 2j * np.pi * hz
-    return np.polyval(num, s) / np.polyval(den, s)
-
-
 def _db(response: np.ndarray) -> np.ndarray:
     return 20.0 * np.log10(np.maximum(np.abs(response), 1e-12))
 
@@ -109,7 +103,7 @@ def bode_responses(params: AccelWashoutParams, hz: np.ndarray = BODE_HZ) -> list
         accel_path_tf(params, "x"),
         accel_path_tf(params, "y"),
     ]
-    return [_frequency_response(system, hz) for system in systems]
+    return [evaluate_tf(system, hz) for system in systems]
 
 
 def bode_data(params: AccelWashoutParams, hz: np.ndarray = BODE_HZ) -> tuple[PlotData, PlotData]:

@@ -87,6 +87,7 @@ class Workbench:
         self._mirroring = threading.local()  # per thread: GUI values being mirrored, their callbacks ignored
         self._near_limit: list[str] = []
         self._scenario_paths: dict[str, str] = {}  # dropdown label → CSV path of uploaded scenarios
+        self._channel_labels: dict[int, tuple[str, ...]] = {}  # legend (with units) last sent per channel plot
 
         server.gui.configure_theme(control_width="large", show_share_button=False)
         server.gui.add_markdown("**Washout Workbench** — replay a train's motion on an IMU held by a robot")
@@ -338,7 +339,10 @@ class Workbench:
     def _update_plots(self, result: Result) -> None:
         t = result.clik.t
         for index, handle in enumerate(self.channel_plots):
-            data, _ = plots.channel_data(t, result.reference, result.reproduced, index)
+            data, labels = plots.channel_data(t, result.reference, result.reproduced, index)
+            if self._channel_labels.get(index) != labels:  # units in the legend, sent once
+                handle.series = panels.series_config(labels)
+                self._channel_labels[index] = labels
             handle.data = data
         (magnitude, _), (phase, _) = plots.bode_data(result.params.accel_washout)
         self.bode_mag.data = magnitude

@@ -254,18 +254,20 @@ def rot_z(angle: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def damped_pinv_solve(jacobian: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:
-    """J* rhs with J* = Jᵀ(J Jᵀ + k² I)⁻¹ (eq. 3)."""
+def _damped_gram(jacobian: np.ndarray, damping: float) -> np.ndarray:
     gram = jacobian @ jacobian.T
     gram[np.diag_indices_from(gram)] += damping * damping
-    return jacobian.T @ np.linalg.solve(gram, rhs)
+    return gram
+
+
+def damped_pinv_solve(jacobian: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:
+    """J* rhs with J* = Jᵀ(J Jᵀ + k² I)⁻¹ (eq. 3)."""
+    return jacobian.T @ np.linalg.solve(_damped_gram(jacobian, damping), rhs)
 
 
 def damped_pinv(jacobian: np.ndarray, damping: float) -> np.ndarray:
     """J* = Jᵀ(J Jᵀ + k² I)⁻¹."""
-    gram = jacobian @ jacobian.T
-    gram[np.diag_indices_from(gram)] += damping * damping
-    return np.linalg.solve(gram, jacobian).T
+    return np.linalg.solve(_damped_gram(jacobian, damping), jacobian).T
 
 
 @dataclass

@@ -207,7 +207,7 @@ def load_csv(path: str | os.PathLike[str], *, resample: bool = False,
     bad = ~np.isfinite(data)
     if bad.any():
         row, column = np.argwhere(bad)[0]
-        raise InputError(f"{source}: line {lines[row]}, column {COLUMNS[column]!r} is {data[row, column]!r}; "
+        raise InputError(f"{source}: line {lines[row]}, column {COLUMNS[column]!r} is {float(data[row, column])!r}; "
                          "NaN and infinite values are not allowed — fill or remove the row")
     with np.errstate(over="ignore", invalid="ignore"):
         data *= scale
@@ -218,8 +218,8 @@ def load_csv(path: str | os.PathLike[str], *, resample: bool = False,
     not_increasing = np.flatnonzero(~(dt > 0))
     if not_increasing.size:
         k = not_increasing[0] + 1
-        raise InputError(f"{source}: line {lines[k]}, column 't': time {t[k]!r} does not increase (previous "
-                         f"{t[k - 1]!r}); sort the rows by time and remove duplicates")
+        raise InputError(f"{source}: line {lines[k]}, column 't': time {float(t[k])!r} does not increase (previous "
+                         f"{float(t[k - 1])!r}); sort the rows by time and remove duplicates")
     period = float(np.median(dt))
     if "t" not in units and period >= 0.5:
         raise InputError(f"{source}: column 't': median sample period {period:g} s is implausible for an IMU "

@@ -121,8 +121,9 @@ def report_dict(result: Result) -> dict[str, Any]:
                 "joint_names": list(result.robot.joint_names),
             },
             "imu_recompute": (
-                "q from joints.csv; q̇, q̈ by central differences at clik.period; sensor frame = flange_frame ∘ "
-                "mount(xyz, rpy); f = R^T(a − g), ω = R^T ω^A (eq. 15–16)"
+                "q from joints.csv; q̇, q̈ by central differences of q at clik.period (the dq_ columns are the "
+                "commanded velocities (q_{k+1} − q_k)/T, not these); sensor frame = flange_frame ∘ mount(xyz, rpy); "
+                "f = R^T(a − g), ω = R^T ω^A (eq. 15–16)"
             ),
             "timings_s": result.timings,
         }

@@ -54,11 +54,6 @@ class FilterParams:
 
 # --------------------------------------------------------------------------------------------- analog prototypes
 
-def first_order_den(omega: float) -> control.TransferFunction:
-    """s + ω."""
-    return control.tf([1.0, omega], [1.0])
-
-
 def second_order_den(omega: float, damping: float) -> control.TransferFunction:
     """s² + 2ζωs + ω²."""
     return control.tf([1.0, 2.0 * damping * omega, omega**2], [1.0])

@@ -236,10 +236,8 @@ def signal_metrics(
         )
         ref_band, rep_band = ref_band[keep], rep_band[keep]
         rms_error, nrmse = _nrmse(ref_band, rep_band)
-        spread = float(np.std(ref_band))
-        scale = max(1e-9, 1e-6 * float(np.max(np.abs(ref_band))))
-        rep_spread = float(np.std(rep_band))
-        correlation = float(np.corrcoef(ref_band, rep_band)[0, 1]) if spread > scale and rep_spread > 0 else None
+        varies = nrmse is not None and float(np.std(rep_band)) > 0
+        correlation = float(np.corrcoef(ref_band, rep_band)[0, 1]) if varies else None
         del ref_band, rep_band
 
         frequency, p_xx, p_yy, p_xy = welch_spectra(

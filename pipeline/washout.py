@@ -49,6 +49,7 @@ from .filters import (
     filter_tf,
     run_sos,
     second_order_den,
+    tf_coefficients,
 )
 from .paramtypes import frozen_params
 from .scenarios import GRAVITY, Scenario
@@ -159,7 +160,7 @@ def drift_tf(params: AccelWashoutParams) -> control.TransferFunction:
     """Drift compensator HPd(s) = s²/(s² + 2ζ_d ω_d s + ω_d²) acting on the acceleration."""
     omega = 2.0 * math.pi * params.drift_cutoff_hz
     den = second_order_den(omega, params.drift_damping)
-    return control.tf([1.0, 0.0, 0.0], control.tfdata(den)[0][0][0])
+    return control.tf([1.0, 0.0, 0.0], tf_coefficients(den)[0])
 
 
 def translation_highpass_tf(params: AccelWashoutParams, axis: Axis) -> control.TransferFunction:
@@ -168,8 +169,8 @@ def translation_highpass_tf(params: AccelWashoutParams, axis: Axis) -> control.T
     base = filter_tf(block, "highpass")
     if axis == "z" or params.split != "complementary" or params.tilt_rolloff == 1 or block.order < 2:
         return base
-    num, den = (np.asarray(c[0][0], dtype=float) for c in control.tfdata(base))
-    total = np.polymul(den, np.asarray(control.tfdata(drift_tf(params))[1][0][0], dtype=float))
+    num, den = tf_coefficients(base)
+    total = np.polymul(den, tf_coefficients(drift_tf(params))[1])
     lead = np.zeros_like(num)
     lead[-block.order] = total[1] / total[0]  # c·s^(n−1): cancels the s^(N−1) term of 1 − H
     return control.tf(np.polyadd(num, lead), den)
@@ -187,10 +188,8 @@ def tilt_tf(params: AccelWashoutParams, axis: TiltAxis) -> control.TransferFunct
     if params.split == "classical":
         return filter_tf(getattr(params, f"tilt_{axis}"), "lowpass")
     translation = translation_tf(params, axis)
-    num, den = control.tfdata(translation)
-    den = np.asarray(den[0][0], dtype=float)
-    num = np.polysub(den, np.asarray(num[0][0], dtype=float))
-    return control.tf(num, den)
+    num, den = tf_coefficients(translation)
+    return control.tf(np.polysub(den, num), den)
 
 
 def accel_path_tf(params: AccelWashoutParams, axis: Axis) -> control.TransferFunction:
@@ -201,8 +200,8 @@ def accel_path_tf(params: AccelWashoutParams, axis: Axis) -> control.TransferFun
     tilt = tilt_tf(params, axis)
     if params.split == "complementary":
         # Same denominator: add numerators so that the sum is exactly den/den = 1.
-        t_num, t_den = (np.asarray(c[0][0], dtype=float) for c in control.tfdata(translation))
-        l_num = np.asarray(control.tfdata(tilt)[0][0][0], dtype=float)
+        t_num, t_den = tf_coefficients(translation)
+        l_num = tf_coefficients(tilt)[0]
         return control.tf(np.polyadd(t_num, l_num), t_den)
     return translation + tilt
 
@@ -211,7 +210,7 @@ def displacement_tf(params: AccelWashoutParams, axis: Axis) -> control.TransferF
     """f → sensor position, m per m/s²: K·HP·HPd/s² = K·HP/(s² + 2ζ_d ω_d s + ω_d²) (linearised)."""
     omega = 2.0 * math.pi * params.drift_cutoff_hz
     den = second_order_den(omega, params.drift_damping)
-    return translation_highpass_tf(params, axis) * control.tf([1.0], control.tfdata(den)[0][0][0])
+    return translation_highpass_tf(params, axis) * control.tf([1.0], tf_coefficients(den)[0])
 
 
 # ------------------------------------------------------------------------------------------------------ result
@@ -319,21 +318,6 @@ def tilt_from_specific_force(f_tilt_xy: np.ndarray) -> tuple[np.ndarray, np.ndar
     return phi, theta
 
 
-def angular_velocity_from_euler_rates(euler: np.ndarray, euler_rates: np.ndarray) -> np.ndarray:
-    """ω^A = Rz(ψ)Ry(θ)e_x φ̇ + Rz(ψ)e_y θ̇ + e_z ψ̇ for R = Rz(ψ)Ry(θ)Rx(φ)."""
-    theta, psi = euler[:, 1], euler[:, 2]
-    phi_dot, theta_dot, psi_dot = euler_rates[:, 0], euler_rates[:, 1], euler_rates[:, 2]
-    ct, st, cp, sp = np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    return np.column_stack((
-        cp * ct * phi_dot - sp * theta_dot,
-        sp * ct * phi_dot + cp * theta_dot,
-        -st * phi_dot + psi_dot,
-    ))
-
-
-# ---------------------------------------------------------------------------------------------------- accel mode
-
-
 def _drift_sections(params: AccelWashoutParams, sample_rate: float) -> tuple[np.ndarray, np.ndarray]:
     """HPd/s², HPd/s, HPd discretised with one bilinear constant (pre-warped at the drift cutoff).
 
@@ -342,7 +326,7 @@ def _drift_sections(params: AccelWashoutParams, sample_rate: float) -> tuple[np.
     trapezoidal derivative of the position and the acceleration that of the velocity.
     """
     omega = 2.0 * math.pi * params.drift_cutoff_hz
-    den = np.asarray(control.tfdata(second_order_den(omega, params.drift_damping))[0][0][0], dtype=float)
+    den = tf_coefficients(second_order_den(omega, params.drift_damping))[0]
     sections = [discretize(control.tf(num, den), sample_rate, params.drift_cutoff_hz)
                 for num in ([1.0], [1.0, 0.0], [1.0, 0.0, 0.0])]
     numerators = np.array([section[0, :3] for section in sections])
@@ -350,12 +334,6 @@ def _drift_sections(params: AccelWashoutParams, sample_rate: float) -> tuple[np.
     if not np.allclose(denominators, denominators[0], rtol=1e-12, atol=1e-14):  # pragma: no cover - invariant
         raise AssertionError("drift-compensator sections do not share their denominator")
     return numerators, denominators[0]
-
-
-def drift_acceleration_sos(params: AccelWashoutParams, sample_rate: float) -> np.ndarray:
-    """The drift compensator HPd discretised as in the accel pipeline (one second-order section)."""
-    numerators, denominator = _drift_sections(params, sample_rate)
-    return np.concatenate((numerators[2], denominator))[None, :]
 
 
 @numba.njit(cache=True)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import socket
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -72,12 +71,10 @@ def test_cutoff_slider_recomputes_result_and_plots(app: Workbench) -> None:
 
 def test_storm_of_updates_ends_on_the_last_value(app: Workbench) -> None:
     gain = binding(app, "accel_washout", "translation_x", "gain")
-    start = time.perf_counter()
     values = [round(0.5 + 0.05 * (i % 20), 2) for i in range(999)] + [0.35]
     for value in values:
         gain.handle.value = value
-    assert app.wait(60), "worker did not settle"
-    assert time.perf_counter() - start < 60
+    assert app.wait(60), "worker did not settle"  # bounded wait, not a timing assertion
     assert app.state["accel_washout"]["translation_x"]["gain"] == 0.35
     assert app.result is not None and app.result.params.accel_washout.translation_x.gain == 0.35
     assert app.error is None

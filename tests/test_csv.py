@@ -233,7 +233,9 @@ def near_valid_csv(draw) -> bytes:
     return data
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    derandomize=True, max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(st.one_of(near_valid_csv(), st.binary(max_size=300)), st.booleans())
 def test_fuzz_only_scenario_or_input_error(tmp_path: Path, data: bytes, resample: bool) -> None:
     path = tmp_path / "fuzz.csv"

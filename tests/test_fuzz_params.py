@@ -39,7 +39,7 @@ def _check(data) -> None:
         assert isinstance(result, ParameterSet)
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(derandomize=True, max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_mutated_default_sets_give_a_result_or_a_parameter_error(data):
     mutated = json.loads(json.dumps(DEFAULT))
@@ -54,13 +54,13 @@ def test_mutated_default_sets_give_a_result_or_a_parameter_error(data):
     _check(mutated)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(derandomize=True, max_examples=200, deadline=None)
 @given(json_values)
 def test_arbitrary_json_gives_a_result_or_a_parameter_error(value):
     _check(value)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(derandomize=True, max_examples=100, deadline=None)
 @given(st.binary(max_size=300))
 def test_arbitrary_files_give_a_result_or_a_parameter_error(tmp_path_factory, content):
     path = tmp_path_factory.mktemp("fuzz") / "p.json"

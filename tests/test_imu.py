@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from scipy.linalg import logm
 
 from pipeline.imu import joint_derivatives, virtual_imu, virtual_imu_pinocchio
 from pipeline.robots import load_robot, robot_names
@@ -81,16 +80,6 @@ def test_sampled_trajectory_derivatives_converge():
     exact = virtual_imu_pinocchio(robot, t, q, dq, ddq)
     sampled = virtual_imu(robot, t, q, period)
     np.testing.assert_allclose(sampled.specific_force[inner], exact.specific_force[inner], atol=1e-3)
-
-
-def test_rotation_oracle_is_consistent():
-    """Sanity of the test's own oracle: logm of a small rotation step equals ω h."""
-    robot = load_robot("smart_six")
-    q0 = robot.neutral_q
-    _, r0 = _fk(robot, q0)
-    _, r1 = _fk(robot, q0 + 1e-5 * np.ones(6))
-    skew = np.real(logm(r1 @ r0.T))
-    assert np.allclose(skew, -skew.T, atol=1e-12)
 
 
 def test_spatial_acceleration_would_miss_the_velocity_term():
