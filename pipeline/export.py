@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
@@ -14,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import __version__
-from .fileio import atomic_open, atomic_write_text
+from .fileio import atomic_open
 from .params import params_to_dict
 from .robots import urdf_reference
 from .runner import Result
@@ -135,15 +136,18 @@ def write_outputs(
 ) -> dict[str, Path]:
     """Write joints.csv, imu.csv and report.json into ``out_dir`` (created if needed).
 
+    All three are written to temporary files first and renamed only once every one is complete, so a failure
+    (or a kill) while writing leaves the previous set untouched, never a new joints.csv beside an old report.
     ``progress(label, fraction)`` is called as the CSV files are written (they dominate on hour-long runs).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"joints": out / "joints.csv", "imu": out / "imu.csv", "report": out / "report.json"}
-    for key, table in (("joints", _joints_table), ("imu", _imu_table)):
-        label = f"writing {paths[key].name}"
-        report = None if progress is None else (lambda fraction, label=label: progress(label, fraction))
-        with atomic_open(paths[key]) as handle:
-            _write_csv(handle, *table(result), progress=report)
-    atomic_write_text(paths["report"], json.dumps(report_dict(result), indent=2, allow_nan=False) + "\n")
+    report_text = json.dumps(report_dict(result), indent=2, allow_nan=False) + "\n"
+    with contextlib.ExitStack() as renames:  # atomic_open renames on exit: all three, or none on an error
+        for key, table in (("joints", _joints_table), ("imu", _imu_table)):
+            label = f"writing {paths[key].name}"
+            report = None if progress is None else (lambda fraction, label=label: progress(label, fraction))
+            _write_csv(renames.enter_context(atomic_open(paths[key])), *table(result), progress=report)
+        renames.enter_context(atomic_open(paths["report"])).write(report_text)
     return paths

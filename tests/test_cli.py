@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import subprocess
 import sys
@@ -135,3 +136,34 @@ def test_too_short_a_run_exits_2_with_the_reason(tmp_path, capsys):
     code = main(["run", "--scenario", "braking", "--params", str(path), "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "too short to judge" in err and "metrics.trim" in err
+
+
+def test_a_failed_export_leaves_the_previous_set(tmp_path, monkeypatch):
+    import pipeline.export as export
+    from pipeline.runner import StagedPipeline
+
+    params = dataclasses.replace(
+        ParameterSet(), scenario=dataclasses.replace(ParameterSet().scenario, name="tilt-step", duration=8.0)
+    )
+    result = StagedPipeline(retain=False).run(params)
+    out = tmp_path / "out"
+    export.write_outputs(result, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def broken_report(_result):
+        raise RuntimeError("disk full while writing the report")
+
+    monkeypatch.setattr(export, "report_dict", broken_report)
+    with pytest.raises(RuntimeError):
+        export.write_outputs(result, out)
+    monkeypatch.undo()
+    original_imu = export._imu_table
+
+    def failing_imu(res):
+        header, columns, fmt = original_imu(res)
+        return header, [*columns[:-1], np.full_like(columns[-1], np.nan)], fmt  # non-finite: refused mid-set
+
+    monkeypatch.setattr(export, "_imu_table", failing_imu)
+    with pytest.raises(ValueError):
+        export.write_outputs(result, out)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # same files, same bytes, no temp files
