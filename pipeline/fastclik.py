@@ -23,6 +23,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .arrays import readonly_view
 from .clik import (
     ClikParams,
     ClikResult,
@@ -38,7 +39,6 @@ from .fastkin import (
     determinant_and_inverse_kernel,
     forward_kinematics_kernel,
     numeric_gradient_kernel,
-    readonly_view,
     sensor_jacobian_kernel,
     serial_chain,
     world_jacobian_derivative_kernel,

@@ -33,6 +33,7 @@ from typing import Literal
 import numba
 import numpy as np
 
+from .arrays import readonly_view
 from .errors import RobotError
 from .imu import ImuResult
 from .robots import Robot
@@ -74,14 +75,6 @@ def _read_only(values: np.ndarray) -> np.ndarray:
     array = np.array(values, dtype=np.float64, order="C")
     array.flags.writeable = False
     return array
-
-
-def readonly_view(values: np.ndarray) -> np.ndarray:
-    """A C-contiguous float64 read-only view (copy only if needed), so that numba sees one array type."""
-    array = np.ascontiguousarray(values, dtype=np.float64)
-    view = array.view()
-    view.flags.writeable = False
-    return view
 
 
 def chain_from_model(model, sensor_frame_id: int, name: str = "robot") -> SerialChain:  # noqa: ANN001 (pin.Model)

@@ -13,16 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from .arrays import readonly_view
+
 GRAVITY = 9.81
 """Standard gravity used throughout the project, m/s² (pinocchio's default ``model.gravity``)."""
-
-
-def _frozen(array: np.ndarray | None) -> np.ndarray | None:
-    if array is None:
-        return None
-    out = np.ascontiguousarray(array, dtype=float)
-    out.flags.writeable = False
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,7 +46,8 @@ class Scenario:
 
     def __post_init__(self) -> None:
         for name in ("t", "specific_force", "angular_rate", "speed", "attitude"):
-            object.__setattr__(self, name, _frozen(getattr(self, name)))
+            value = getattr(self, name)
+            object.__setattr__(self, name, None if value is None else readonly_view(value))
         n = self.t.shape[0]
         if self.t.ndim != 1 or n < 2:
             raise ValueError("Scenario.t must be 1-D with at least 2 samples")

@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import Field
 from scipy.spatial.transform import Rotation
 
+from .arrays import readonly_view
 from .errors import ParameterError
 from .filters import (
     FilterParams,
@@ -216,12 +217,6 @@ def displacement_tf(params: AccelWashoutParams, axis: Axis) -> control.TransferF
 # ------------------------------------------------------------------------------------------------------ result
 
 
-def _readonly(array: np.ndarray) -> np.ndarray:
-    out = np.ascontiguousarray(array, dtype=float)
-    out.flags.writeable = False
-    return out
-
-
 @dataclass(frozen=True, eq=False)
 class MotionReference:
     """Desired motion of the sensor frame S relative to its neutral pose, on the scenario time grid.
@@ -252,8 +247,8 @@ class MotionReference:
 
     def __post_init__(self) -> None:
         for name in ("t", "position", "velocity", "acceleration", "rotation", "angular_velocity", "euler"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
-        channels = {key: _readonly(value) for key, value in dict(self.channels).items()}
+            object.__setattr__(self, name, readonly_view(getattr(self, name)))
+        channels = {key: readonly_view(value) for key, value in dict(self.channels).items()}
         object.__setattr__(self, "channels", MappingProxyType(channels))
 
     @property
