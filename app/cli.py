@@ -532,15 +532,18 @@ def _cmd_excitation(args: argparse.Namespace) -> int:
     from pipeline.rig.excitation import ExcitationParams, make_excitation, write_excitation
 
     robot = load_robot(args.robot)
-    params = ExcitationParams(duration=args.duration, reversal_segment=args.reversals)
-    paths = write_excitation(robot, args.out, params)
+    params = ExcitationParams(
+        period=robot.spec.controller_period, duration=args.duration, reversal_segment=args.reversals
+    )
     excitation = make_excitation(robot, params)
+    paths = write_excitation(robot, args.out, excitation=excitation)
     for j, name in enumerate(robot.joint_names):
         print(
             f"{name:20s} peak {100 * excitation.position_use[j]:5.1f} % of the position margin, "
             f"{100 * excitation.speed_use[j]:5.1f} % of the speed, {100 * excitation.acceleration_use[j]:5.1f} % "
             "of the acceleration limit"
         )
+    print(f"one row per {1e3 * params.period:g} ms controller cycle ({robot.spec.controller_period_source})")
     print(f"wrote {', '.join(str(p) for p in paths.values())}")
     return EXIT_OK
 

@@ -31,7 +31,12 @@ def _read(path):
     return header, np.loadtxt(path, delimiter=",", skiprows=1)
 
 
-@pytest.mark.parametrize("name", ["smart_six", "ur5", "ur10"])
+# One row per controller cycle, from each controller's documentation (not from RobotSpec, the code under test):
+# C4G Open 2 ms (DESIGN.md); ur_rtde's rtde_control_interface.cpp: CB-series 125 Hz, e-Series 500 Hz.
+CONTROLLER_CYCLE = {"smart_six": 0.002, "ur5": 0.008, "ur10": 0.008, "ur10e": 0.002}
+
+
+@pytest.mark.parametrize("name", ["smart_six", "ur5", "ur10", "ur10e"])
 def test_excitation_csv_is_inside_every_limit(name, tmp_path):
     robot = load_robot(name)
     duration = 40.0 if name == "smart_six" else 12.0
@@ -39,6 +44,7 @@ def test_excitation_csv_is_inside_every_limit(name, tmp_path):
     header, table = _read(tmp_path / "excitation.csv")
     assert header == ["t", *(f"q_{joint}" for joint in robot.joint_names)]
     t, q = table[:, 0], table[:, 1:]
+    PERIOD = CONTROLLER_CYCLE[name]  # noqa: N806 - the module's constant, per robot here
     np.testing.assert_allclose(np.diff(t), PERIOD, atol=1e-9)
     assert t[-1] == pytest.approx(duration + 6 * 6.0)  # + the CLI's default 6 s of slow reversals per joint
     assert np.all(q > robot.q_min) and np.all(q < robot.q_max)
@@ -51,7 +57,7 @@ def test_excitation_csv_is_inside_every_limit(name, tmp_path):
     np.testing.assert_allclose(q[[0, -1]], np.tile(robot.neutral_q, (2, 1)), atol=1e-12)
     assert speed[[0, -1]].max() < 1e-3
     notes = (tmp_path / "README.md").read_text()
-    assert "workbench identify" in notes and ("C4G" in notes or "servoj" in notes)
+    assert "workbench identify" in notes and ("C4G" in notes or f"servoj(q, t={PERIOD:g}," in notes)
     if name == "smart_six":  # the controller-convention copy: axis 3 = -q3 - 90 deg
         _, controller = _read(tmp_path / "excitation_controller_deg.csv")
         np.testing.assert_allclose(controller[:, 3], -np.rad2deg(q[:, 2]) - 90.0, atol=1e-5)

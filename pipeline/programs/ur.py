@@ -28,6 +28,7 @@ from pipeline.programs.decimate import period_factor
 from pipeline.programs.fixedtext import write_fixed
 from pipeline.programs.header import program_metadata, read_text_program, write_header
 from pipeline.programs.program import Program
+from pipeline.programs.ur_replay import GAIN_RANGE, LOOKAHEAD_RANGE  # the stand-alone replay script holds the ranges
 from pipeline.storage.atomic import atomic_open, atomic_write_text
 
 FORMAT = "ur"
@@ -35,8 +36,6 @@ DECIMALS = 12
 UR_ROBOTS = ("ur5", "ur10", "ur5e", "ur10e")
 DEFAULT_LOOKAHEAD = 0.03  # s
 DEFAULT_GAIN = 300.0
-LOOKAHEAD_RANGE = (0.03, 0.2)  # s, ur_rtde servoJ documentation
-GAIN_RANGE = (100.0, 2000.0)
 MOVEJ_SPEED = 0.25  # rad/s of the leading axis for the move to the start (gentle; ur_rtde's default is 1.05)
 MOVEJ_ACCELERATION = 0.5  # rad/s²
 
@@ -55,9 +54,11 @@ def servo_settings(rig: Any) -> tuple[float, float, str]:
                     source = "the run's rig section"
                     break
     if not LOOKAHEAD_RANGE[0] <= lookahead <= LOOKAHEAD_RANGE[1]:
-        raise ParameterError(f"rig: servoJ lookahead {lookahead} s is outside ur_rtde's range 0.03–0.2 s")
+        low, high = LOOKAHEAD_RANGE
+        raise ParameterError(f"rig: servoJ lookahead {lookahead} s is outside ur_rtde's range {low:g}–{high:g} s")
     if not GAIN_RANGE[0] <= gain <= GAIN_RANGE[1]:
-        raise ParameterError(f"rig: servoJ gain {gain} is outside ur_rtde's range 100–2000")
+        low, high = GAIN_RANGE
+        raise ParameterError(f"rig: servoJ gain {gain} is outside ur_rtde's range {low:g}–{high:g}")
     return lookahead, gain, source
 
 

@@ -4,10 +4,10 @@ Each joint gets a periodic multisine (Schroeder phases, a low crest factor) with
 ``f_min`` to ``f_max``; the line amplitudes fall as 1/f² above ``corner`` Hz, so the *acceleration* content is
 flat where the tracking lag lives (a few Hz to tens of Hz) and the position content stays small.  A raised-cosine
 fade of ``fade`` seconds at both ends starts and ends the motion at rest on the neutral pose.  The whole signal
-of each joint is then scaled so that, measured by finite differences on the 2-ms samples actually written,
-its position stays within ``position_fraction`` of the margin to the nearer limit (and at most ``max_amplitude``),
-its speed within ``speed_fraction`` of the speed limit and its acceleration within ``acceleration_fraction`` of
-the acceleration limit.  Joint angles are in the URDF convention of the robot.
+of each joint is then scaled so that, measured by finite differences on the samples actually written (one per
+controller cycle), its position stays within ``position_fraction`` of the margin to the nearer limit (and at most
+``max_amplitude``), its speed within ``speed_fraction`` of the speed limit and its acceleration within
+``acceleration_fraction`` of the acceleration limit.  Joint angles are in the URDF convention of the robot.
 
 Slow reversals (issue 18): with ``reversal_segment`` > 0 s, the multisine is followed by one segment per joint,
 in turn (the others held on the neutral pose), of slow faded sines at ``reversal_frequency`` with a peak speed of
@@ -37,7 +37,8 @@ from pipeline.storage.atomic import atomic_write_text
 class ExcitationParams:
     """Shape and safety margins of the excitation (SI units; fractions of the robot's limits)."""
 
-    period: float = 0.002  # s, controller cycle (C4G Open, UR servoj at 500 Hz)
+    period: float = 0.002  # s, controller cycle; the CLI uses the robot's (RobotSpec.controller_period: C4G Open and
+    # UR e-Series 2 ms, CB-series UR5/UR10 8 ms)
     duration: float = 40.0  # s, including the fades
     fade: float = 2.0  # s, raised-cosine fade-in and fade-out
     f_min: float = 0.2  # Hz, lowest line
@@ -168,14 +169,17 @@ def make_excitation(robot: Robot, params: ExcitationParams | None = None) -> Exc
     )
 
 
-def playback_notes(robot_name: str) -> str:
-    """How to play the excitation and record the actual joints on the robot's controller (README text)."""
+def playback_notes(robot_name: str, period: float = 0.002) -> str:
+    """How to play the excitation and record the actual joints on the robot's controller (README text), for rows
+    ``period`` seconds apart."""
+    milliseconds = f"{1e3 * period:g}"
+    rate = f"{1.0 / period:g}"
     common = (
         "# Rig identification run\n\n"
-        "`excitation.csv`: `t,q_<joint>` in s and rad, the URDF convention of this project, one row per 2-ms "
-        "controller cycle (a multisine on every joint, then — with `--reversals` — slow back-and-forth motions of "
-        "one joint at a time, where friction shows). It starts and ends at rest on the neutral pose: move the "
-        "robot there first (slowly, "
+        "`excitation.csv`: `t,q_<joint>` in s and rad, the URDF convention of this project, one row per "
+        f"{milliseconds}-ms controller cycle (a multisine on every joint, then — with `--reversals` — slow "
+        "back-and-forth motions of one joint at a time, where friction shows). It starts and ends at rest on the "
+        "neutral pose: move the robot there first (slowly, "
         "with the teach pendant or a joint move), then stream the rows one per cycle, without interpolation or "
         "look-ahead blending of your own. Keep the area clear: the motion is small (a few degrees per joint) but "
         "fast.\n\n"
@@ -200,9 +204,10 @@ def playback_notes(robot_name: str) -> str:
     return common + (
         "## Universal Robots (PolyScope / RTDE)\n"
         "The controller's joint values are the URDF angles (sign +1, offset 0). Stream the rows with URScript "
-        "`servoj(q, t=0.002, lookahead_time=0.03, gain=300)` at 500 Hz (e-Series; CB3 runs at 125 Hz: use every "
-        "fourth row and t=0.008), and record the RTDE outputs `timestamp`, `target_q` (commanded) and `actual_q` "
-        "(measured) at 500 Hz (e.g. with `rtde_control` / `rtde_receive` of ur_rtde, or UR's RTDE client "
+        f"`servoj(q, t={period:g}, lookahead_time=0.03, gain=300)` at {rate} Hz (the rows are written at this "
+        "robot's controller cycle: 500 Hz on e-Series, 125 Hz on CB-series UR5/UR10), and record the RTDE outputs "
+        f"`timestamp`, `target_q` (commanded) and `actual_q` (measured) at {rate} Hz (e.g. with `rtde_control` / "
+        "`rtde_receive` of ur_rtde, or UR's RTDE client "
         "`record.py`). `target_q` already contains servoj's look-ahead filtering: for the commanded log use what "
         "you sent, so that the identified model covers the whole chain. Lookahead and gain change the dynamics: "
         "identify with the values you will use.\n"
@@ -216,9 +221,12 @@ def _csv(header: list[str], table: np.ndarray) -> str:
     return buffer.getvalue()
 
 
-def write_excitation(robot: Robot, out_dir: str | Path, params: ExcitationParams | None = None) -> dict[str, Path]:
-    """Write excitation.csv (URDF rad), excitation_controller_deg.csv, excitation.json and README.md atomically."""
-    excitation = make_excitation(robot, params)
+def write_excitation(
+    robot: Robot, out_dir: str | Path, params: ExcitationParams | None = None, *, excitation: Excitation | None = None
+) -> dict[str, Path]:
+    """Write excitation.csv (URDF rad), excitation_controller_deg.csv, excitation.json and README.md atomically
+    (``excitation``: one already made with ``params``, so it is not computed twice)."""
+    excitation = excitation if excitation is not None else make_excitation(robot, params)
     out = Path(out_dir)
     names = [f"q_{name}" for name in excitation.joint_names]
     controller = np.rad2deg(joint_convention(robot.spec.name).to_controller(excitation.q))
@@ -242,5 +250,5 @@ def write_excitation(robot: Robot, out_dir: str | Path, params: ExcitationParams
         },
     }
     atomic_write_text(paths["meta"], json.dumps(meta, indent=2) + "\n")
-    atomic_write_text(paths["readme"], playback_notes(robot.spec.name))
+    atomic_write_text(paths["readme"], playback_notes(robot.spec.name, excitation.params.period))
     return paths
