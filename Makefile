@@ -24,8 +24,9 @@ chromium:
 run: $(STAMP)
 	$(BIN)/workbench serve
 
+# Both cores, one test module per worker at a time (module-scoped servers and browsers stay on one worker).
 test: $(STAMP) chromium
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
