@@ -352,7 +352,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:  # the runner loads the CSV itself, so an hour-long recording is freed once resampled
         with warnings.catch_warnings(record=True) as numerical:  # counted in one line, never printed around it
             warnings.simplefilter("always", RuntimeWarning)
-            result = StagedPipeline(retain=False).run(params, progress=progress, on_room=show_room)
+            result = StagedPipeline(retain=False, keep_display=False).run(params, progress=progress, on_room=show_room)
             paths = write_outputs(result, args.out, progress=progress, table_format=args.table_format)
     finally:
         progress.close()

@@ -16,6 +16,16 @@ def readonly_view(values: np.ndarray) -> np.ndarray:
     return view
 
 
+def readonly_stored(values: np.ndarray) -> np.ndarray:
+    """:func:`readonly_view`, except that a float32 array stays float32 (a one-shot run's display-only copies,
+    ``pipeline.runner``: converting them back would double them)."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float32:
+        view = np.ascontiguousarray(values).view()
+        view.flags.writeable = False
+        return view
+    return readonly_view(values)
+
+
 def parabolic_peak_offset(values: np.ndarray, best: int) -> float:
     """Sub-sample position of the maximum of ``values`` at index ``best``, relative to it (−½ … ½): the vertex of
     the parabola through the three samples around it; 0 at an edge or where the samples do not curve down."""

@@ -33,6 +33,7 @@ from pipeline.kinematics.limit_policy import limit_policy
 from pipeline.kinematics.robots import Robot, load_robot
 from pipeline.kinematics.room import room_to_move, with_neutral_pose
 from pipeline.kinematics.types import ImuResult
+from pipeline.memory import release_free_memory
 from pipeline.rig.evaluation import RigResult, evaluate_rig
 from pipeline.rig.prediction import RigPrediction, predict_rig
 from pipeline.scenario.runs import Scenario, make_scenario
@@ -165,6 +166,22 @@ def _with_shared_readings(scenario: Scenario) -> tuple[Scenario, np.ndarray]:
     return shared, readings
 
 
+def _scenario_on_readings(scenario: Scenario, readings: np.ndarray) -> Scenario:
+    """``scenario`` (from :func:`_with_shared_readings`) once the washout has read it, as a one-shot run keeps it:
+    f and ω become the column views of ``readings`` they hold the values of, and the scenario's own contiguous
+    copies (``Scenario`` stores C-contiguous arrays for the washout's compiled filters; 82 MB on an hour-long
+    run) are freed. Nothing downstream filters them: the metrics' reference is ``readings`` itself and the
+    digest and odometry truth read them in blocks."""
+    import copy
+
+    if scenario.n != readings.shape[0]:
+        return scenario
+    shared = copy.copy(scenario)  # a shallow copy; not through __post_init__, which would make them contiguous
+    object.__setattr__(shared, "specific_force", readings[:, :3])
+    object.__setattr__(shared, "angular_rate", readings[:, 3:])
+    return shared
+
+
 def reference_on_grid(scenario: Scenario, t: np.ndarray, band_hz: float,
                       readings: np.ndarray | None = None) -> np.ndarray:
     """Scenario [f, ω] anti-alias filtered (zero phase, at the larger of 2× band and 0.4× target rate) and
@@ -192,16 +209,17 @@ def sensor_input(imu: ImuResult, rig: Any = None) -> np.ndarray:
     if rig is not None:
         return np.asarray(rig.reproduced)
     return np.hstack([imu.specific_force, imu.angular_rate])
-def _display_motion(motion: MotionReference) -> MotionReference:
+def _display_motion(motion: MotionReference, keep: bool = True) -> MotionReference:
     """``motion`` once the CLIK has tracked it, as a one-shot run keeps it: nothing downstream computes with the
     position, velocity, acceleration, rotation, angular velocity and channels (only the 3-D view's target pose and
     the plots show them), so they are kept in float32 (rounding 1e-7 relative; 30 columns of an hour-long run at
     2 ms: 216 MB instead of 432 MB); ``t`` and ``euler`` stay as they are (the metrics' washout-limit notes read the
-    tilt angles against their limits)."""
+    tilt angles against their limits). ``keep=False``: those display-only arrays are not kept at all (empty, with
+    their trailing shape)."""
     import dataclasses
 
     def single(values: np.ndarray) -> np.ndarray:
-        return np.asarray(values, dtype=np.float32)
+        return np.asarray(values if keep else values[:0], dtype=np.float32)
 
     return dataclasses.replace(
         motion, position=single(motion.position), velocity=single(motion.velocity),
@@ -211,14 +229,18 @@ def _display_motion(motion: MotionReference) -> MotionReference:
     )
 
 
-def _display_clik(clik: ClikResult) -> ClikResult:
+def _display_clik(clik: ClikResult, keep: bool = True) -> ClikResult:
     """``clik`` once the joint metrics have read its tracking record, as a one-shot run keeps it: position and
     orientation error, manipulability and yaw in float32 (display only from there: the plots; 86 MB instead of
-    173 MB on an hour-long run); t, q and dq (joints.csv, full precision) as they are."""
+    173 MB on an hour-long run); t, q and dq (joints.csv, full precision) as they are. ``keep=False``: those
+    four are not kept at all (empty, with their trailing shape)."""
     import dataclasses
 
+    def single(values: np.ndarray) -> np.ndarray:
+        return np.asarray(values if keep else values[:0], dtype=np.float32)
+
     return dataclasses.replace(
-        clik, **{name: np.asarray(getattr(clik, name), dtype=np.float32)
+        clik, **{name: single(getattr(clik, name))
                  for name in ("position_error", "orientation_error", "manipulability", "yaw")},
     )
 
@@ -227,24 +249,28 @@ IMU_BLOCK = 65_536
 """Samples per block of the ideal virtual IMU (:func:`_compact_imu`)."""
 
 
-def _compact_imu(robot: Robot, t: np.ndarray, q: np.ndarray, period: float) -> tuple[ImuResult, np.ndarray]:
+def _compact_imu(robot: Robot, t: np.ndarray, q: np.ndarray, period: float,
+                 keep_pose: bool = True) -> tuple[ImuResult, np.ndarray]:
     """The ideal virtual IMU (eq. 15–16) along ``q``, computed block by block (:data:`IMU_BLOCK` samples, q̇ and q̈
     by :func:`~pipeline.kinematics.imu.derivative_blocks`; the readings are per sample, so the blocks give the same
     values as one call on the whole run) straight into its compact arrays:
     f and ω as views of one read-only (M, 6) array (returned too: the metrics' input without an hstack copy) and
     the sensor pose, which is for display only (the 3-D view), in float32 (its 12 columns in 4 bytes instead of 8;
     rounding 0.1 µm / 1e-7 rad). The float64 pose of a whole hour-long run (260 MB with f and ω) never exists. Its
-    time base is ``t`` itself (the CLIK's: one array instead of two)."""
+    time base is ``t`` itself (the CLIK's: one array instead of two). ``keep_pose=False``: the pose is not kept
+    ((0, 3) and (0, 3, 3) arrays)."""
     samples = q.shape[0]
     readings = np.empty((samples, 6))
-    position = np.empty((samples, 3), dtype=np.float32)
-    rotation = np.empty((samples, 3, 3), dtype=np.float32)
+    kept = samples if keep_pose else 0
+    position = np.empty((kept, 3), dtype=np.float32)
+    rotation = np.empty((kept, 3, 3), dtype=np.float32)
     for block, velocity, acceleration in derivative_blocks(q, period, IMU_BLOCK):
         imu = virtual_imu(robot, t[block], q[block], period, velocity, acceleration)
         readings[block, :3] = imu.specific_force
         readings[block, 3:] = imu.angular_rate
-        position[block] = imu.sensor_position
-        rotation[block] = imu.sensor_rotation
+        if keep_pose:
+            position[block] = imu.sensor_position
+            rotation[block] = imu.sensor_rotation
     for array in (readings, position, rotation):
         array.flags.writeable = False
     return ImuResult(t, readings[:, :3], readings[:, 3:], position, rotation), readings
@@ -272,10 +298,17 @@ def fit_neutral_to_run(params: ParameterSet) -> tuple[ParameterSet, Any]:
 class StagedPipeline:
     """Runs the stages, reusing each stage's last output when its inputs are unchanged."""
 
-    def __init__(self, retain: bool = True) -> None:
-        """``retain=False`` keeps nothing between runs (one-shot runs: an hour-long input's stages are freed as
+    def __init__(self, retain: bool = True, keep_display: bool = True) -> None:
+        """``keep_display=False`` (with ``retain=False``: ``workbench run``, which writes the run folder and prints
+        the verdict) does not keep what only the workbench's views show: the washout motion keeps ``t`` and
+        ``euler`` (the metrics' notes read the tilt), its position, velocity, acceleration, rotation, angular
+        velocity and channels are empty (0, …) arrays once the CLIK has tracked them, and so are the ideal IMU's
+        sensor pose and the CLIK's tracking record once the joint metrics have read it (:meth:`Result.target_pose`,
+        the 3-D view and the plots cannot be used on such a result). An hour-long run then holds 0.28 GB less.
+        ``retain=False`` keeps nothing between runs (one-shot runs: an hour-long input's stages are freed as
         soon as the next one no longer needs them)."""
         self.retain = retain
+        self.keep_display = keep_display or retain
         self._cache: dict[str, tuple[Any, Any]] = {}
         self._progress: StageProgress | None = None  # of the run in progress (one run at a time)
 
@@ -287,7 +320,11 @@ class StagedPipeline:
         if self._progress is not None:
             self._progress(name, 0.0)
         start = time.perf_counter()
+        if not self.retain:  # what the previous stages' reductions freed (pipeline/memory.py)
+            release_free_memory()
         value = compute()
+        if not self.retain:  # a one-shot run: the stage's freed temporaries go back to the system (an hour: GBs)
+            release_free_memory()
         timings[name] = time.perf_counter() - start
         if self._progress is not None:
             self._progress(name, 1.0)
@@ -330,17 +367,18 @@ class StagedPipeline:
         del resample_key  # with retain=False nothing holds the input-rate scenario any more
         check_against_sample_rate(params, scenario.sample_rate)
         check_run_length(params, scenario.duration, scenario.name)
-        scenario_key = scenario  # identity: Scenario compares by identity
 
         washout_params = params.accel_washout if params.mode == "accel" else params.gyro_washout
         motion: MotionReference = self._stage(
             "washout",
-            (scenario_key, params.mode, washout_params),
+            (scenario, params.mode, washout_params),  # the scenario by identity (Scenario compares by identity)
             lambda: accel_washout(scenario, params.accel_washout)
             if params.mode == "accel"
             else gyro_washout(scenario, params.gyro_washout),
             timings,
         )
+        if not self.retain:  # a one-shot run: the washout has read the scenario's f and ω, one copy is enough
+            scenario = _scenario_on_readings(scenario, scenario_readings)
         robot: Robot = self._stage(
             "robot",
             params.robot,
@@ -357,16 +395,18 @@ class StagedPipeline:
             on_room(room)
 
         strict = params.robot.strict_limits  # the limit policy: estimates clipped only when strict (issue 24)
-        clik: ClikResult = self._stage(
-            "clik",
-            (motion, robot, params.clik, strict),
-            lambda: run_clik(robot, motion_task(motion, robot, params.clik), params.clik, progress=report("clik"),
-                             acceleration_limits=limit_policy(robot, strict).clik_acceleration_limits(robot.a_max)),
-            timings,
-        )
+        def compute_clik() -> ClikResult:
+            nonlocal motion
+            task = motion_task(motion, robot, params.clik)
+            if not self.keep_display:  # the task reference holds what the CLIK tracks: the motion's arrays can go
+                motion = _display_motion(motion, keep=False)
+                release_free_memory()
+            return run_clik(robot, task, params.clik, progress=report("clik"),
+                            acceleration_limits=limit_policy(robot, strict).clik_acceleration_limits(robot.a_max))
 
+        clik: ClikResult = self._stage("clik", (motion, robot, params.clik, strict), compute_clik, timings)
         if not self.retain:  # a one-shot run: from here on the washout motion is for display only
-            motion = _display_motion(motion)
+            motion = _display_motion(motion, self.keep_display)
         rate = 1.0 / params.clik.period
         trim_steps = int(round(params.metrics.trim * rate))
 
@@ -374,7 +414,7 @@ class StagedPipeline:
             # the joint derivatives are computed block by block for the IMU and joint by joint for the ideal joint
             # limits: no full-length (M, 6) q̇, q̈ (2 × 86 MB on an hour-long run; Result.joint_velocity and
             # joint_acceleration recompute them on access)
-            imu, readings = _compact_imu(robot, clik.t, clik.q, params.clik.period)
+            imu, readings = _compact_imu(robot, clik.t, clik.q, params.clik.period, self.keep_display)
             joints = joint_metrics_of(
                 clik.t,
                 clik.q,
@@ -393,7 +433,7 @@ class StagedPipeline:
 
         imu, reproduced, joints = self._stage("imu", (clik, trim_steps), compute_imu, timings)
         if not self.retain:  # the joint metrics have read the CLIK's tracking record: display only from here on
-            clik = _display_clik(clik)
+            clik = _display_clik(clik, self.keep_display)
         rig_prediction: RigPrediction = self._stage(
             "rig",
             (clik, robot, params.rig),

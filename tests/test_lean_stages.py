@@ -70,3 +70,78 @@ def test_torque_peaks_without_the_series_equal_the_peaks_with_them() -> None:
     assert kept.to_dict() == peaks_only.to_dict() and kept.torque.shape == (500, 6)
     assert peaks_only.torque.shape == (0, 6) and peaks_only.payload_torque.shape == (0, 6)
     np.testing.assert_allclose(np.max(np.abs(kept.torque), axis=0), kept.peak, rtol=1e-6)  # float32 series
+
+
+def _short_params():  # noqa: ANN202 - a ParameterSet
+    import dataclasses
+
+    from pipeline.files.params import ParameterSet
+
+    params = ParameterSet()
+    return dataclasses.replace(params, scenario=dataclasses.replace(params.scenario, name="traction", duration=12.0,
+                                                                    sample_rate=1000.0))
+
+
+def test_export_only_run_writes_what_the_full_run_writes() -> None:
+    """``StagedPipeline(retain=False, keep_display=False)`` (``workbench run``) drops the display-only arrays and
+    frees the scenario's own f, ω copies: the tables and the report are those of the run that keeps everything
+    (the workbench's ``retain=True``), to the byte."""
+    from pipeline.files.export import imu_csv, joints_csv, report_dict
+    from pipeline.runner import StagedPipeline
+
+    params = _short_params()
+    full = StagedPipeline().run(params)
+    lean = StagedPipeline(retain=False, keep_display=False).run(params)
+    assert joints_csv(lean) == joints_csv(full)
+    assert imu_csv(lean) == imu_csv(full)
+    full_report, lean_report = report_dict(full), report_dict(lean)
+    for report in (full_report, lean_report):
+        report.pop("timings_s")
+    assert lean_report == full_report
+    samples = full.clik.t.shape[0]
+    assert full.motion.position.shape == (samples, 3) and full.imu.sensor_rotation.shape == (samples, 3, 3)
+    assert lean.motion.position.shape == (0, 3) and lean.motion.rotation.shape == (0, 3, 3)
+    assert lean.imu.sensor_position.shape == (0, 3) and lean.clik.position_error.shape == (0, 3)
+    assert np.array_equal(lean.motion.euler, full.motion.euler) and lean.motion.euler.dtype == np.float64
+    # one copy of the scenario's readings: its f and ω are views of the metrics' reference
+    assert np.shares_memory(lean.scenario.specific_force, lean.reference)
+    assert np.shares_memory(lean.scenario.angular_rate, lean.reference)
+    assert lean.scenario.digest() == full.scenario.digest()
+
+
+def test_one_shot_run_keeps_the_display_motion_in_float32() -> None:
+    """``retain=False`` alone keeps the display-only motion, as float32 (it used to be converted back to float64
+    by MotionReference, doubling it instead of halving it)."""
+    from pipeline.runner import StagedPipeline
+
+    params = _short_params()
+    full = StagedPipeline().run(params)
+    one_shot = StagedPipeline(retain=False).run(params)
+    for name in ("position", "velocity", "acceleration", "rotation", "angular_velocity"):
+        kept = getattr(one_shot.motion, name)
+        assert kept.dtype == np.float32 and not kept.flags.writeable
+        assert np.array_equal(kept, getattr(full.motion, name).astype(np.float32))
+    assert one_shot.clik.position_error.dtype == np.float32
+
+
+def test_free_heap_memory_is_given_back() -> None:
+    """On glibc, :func:`pipeline.memory.release_free_memory` returns freed heap pages: the resident size falls
+    after 200 MB of small blocks (below the mmap threshold) are freed (an independent reading: /proc)."""
+    import sys
+
+    from pipeline.memory import release_free_memory
+
+    def resident_mib() -> float:
+        with open("/proc/self/status") as status:
+            return next(int(line.split()[1]) for line in status if line.startswith("VmRSS")) / 1024
+
+    if not sys.platform.startswith("linux"):
+        assert release_free_memory() in (True, False)
+        return
+    blocks = [np.ones(8192) for _ in range(3200)]  # 64 KiB each: from the heap, not mmap
+    keep = np.ones(8192)  # allocated last: sits above the freed blocks, so only a trim (not the top) returns them
+    before = resident_mib()
+    del blocks
+    assert release_free_memory()
+    assert resident_mib() < before - 100, "the freed 200 MB stayed resident"
+    del keep

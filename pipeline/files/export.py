@@ -18,6 +18,7 @@ from pipeline.files.odometry_export import add_odometry, odometry_table
 from pipeline.files.params import params_to_dict
 from pipeline.kinematics.limit_policy import limit_policy
 from pipeline.kinematics.robots import urdf_reference
+from pipeline.memory import release_free_memory
 from pipeline.runner import Result
 from pipeline.storage.atomic import atomic_folder, atomic_open
 from pipeline.storage.csvwrite import write_csv
@@ -188,6 +189,7 @@ def write_outputs(
             with open(staged["odometry"], "wb") as handle:
                 _write_csv(handle, *odometry_table(odometry))
             odometry = None
+        release_free_memory()  # the truth's simulation and the report's temporaries (an hour-long run: 0.2 GB)
         handles = {key: renames.enter_context(open(staged[key], "wb")) for key in ("joints", "imu")}
         from pipeline.storage.parquetwrite import write_parquet
 

@@ -42,7 +42,7 @@ import numpy as np
 from pydantic import Field
 from scipy.spatial.transform import Rotation
 
-from pipeline.arrays import readonly_view
+from pipeline.arrays import readonly_stored
 from pipeline.errors import ParameterError
 from pipeline.paramtypes import frozen_params
 from pipeline.scenario.runs import GRAVITY, Scenario
@@ -250,8 +250,8 @@ class MotionReference:
 
     def __post_init__(self) -> None:
         for name in ("t", "position", "velocity", "acceleration", "rotation", "angular_velocity", "euler"):
-            object.__setattr__(self, name, readonly_view(getattr(self, name)))
-        channels = {key: readonly_view(value) for key, value in dict(self.channels).items()}
+            object.__setattr__(self, name, readonly_stored(getattr(self, name)))
+        channels = {key: readonly_stored(value) for key, value in dict(self.channels).items()}
         object.__setattr__(self, "channels", MappingProxyType(channels))
 
     @property
