@@ -236,3 +236,39 @@ def test_bag_sensor_readings_on_threads_equal_the_virtual_imu(monkeypatch: pytes
     whole = virtual_imu(robot, t, q, PERIOD)
     parts = rosbag._sensor_readings(robot, t, q, velocity, acceleration)
     np.testing.assert_array_equal(parts, np.hstack([whole.specific_force, whole.angular_rate]))
+
+
+def test_c4g_is_written_while_the_checker_runs_and_published_on_a_pass(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    """The c4g file is written under a staged name while the checker runs (the check waits until the staged file
+    is complete, so a serial write would deadlock into the timeout), the target appears only after the pass, and
+    its bytes are those of ``c4g.write`` called directly on the same program."""
+    import threading
+
+    from pipeline.programs import c4g
+    from pipeline.programs import export as program_export
+    from pipeline.programs.program import ProgramParams
+    from tests.test_programs import moving_run
+
+    target = tmp_path / "p.c4g"
+    written = threading.Event()
+    real_write, real_check = c4g.write, program_export.check_file
+    seen: dict[str, object] = {}
+
+    def write(program, path):  # noqa: ANN001, ANN202
+        paths = real_write(program, path)
+        seen["program"] = program
+        written.set()
+        return paths
+
+    def check(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        assert written.wait(timeout=30), "the program file was not written while the checker ran"
+        assert not target.exists()  # not published before the verdict
+        return real_check(*args, **kwargs)
+
+    monkeypatch.setattr(c4g, "write", write)
+    monkeypatch.setattr(program_export, "check_file", check)
+    exported = program_export.export_program(moving_run(duration=2.0), "c4g", target, ProgramParams(fade=1.0))
+    assert exported.check.passed and exported.paths == (str(target),)
+    assert [path.name for path in tmp_path.iterdir()] == ["p.c4g"]  # no staged file left behind
+    real_write(seen["program"], tmp_path / "direct.c4g")
+    assert target.read_bytes() == (tmp_path / "direct.c4g").read_bytes()

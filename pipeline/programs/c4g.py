@@ -23,6 +23,9 @@ FORMAT = "c4g"
 DECIMALS = 9
 C4G_PERIOD = 0.002  # s, the C4G Open cycle (DESIGN.md, paper §2)
 C4G_ROBOTS = ("smart_six",)
+WRITES_ONE_FILE = True
+"""``write`` writes one file at the path it is given and nothing else: an export writes it under a staged name
+while the checker runs and publishes it on a pass (pipeline/programs/export.py)."""
 
 
 def controller_rows(program: Program) -> np.ndarray:

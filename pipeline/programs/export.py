@@ -10,7 +10,10 @@ nothing when it fails (:class:`ProgramRejected`, one line naming the first viola
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -26,7 +29,7 @@ from pipeline.programs.header import parse_header, read_header_lines, write_rows
 from pipeline.programs.odometer import OdometerParams, OdometerSignals, odometer_signals
 from pipeline.programs.program import Program, ProgramParams, build_program
 from pipeline.programs.rundir import RunData, RunHeader, check_joint_columns, load_run, run_header
-from pipeline.storage.atomic import atomic_open
+from pipeline.storage.atomic import atomic_open, staged_file
 
 FORMATS: dict[str, ModuleType] = {"c4g": c4g, "ur": ur, "ros2": ros2, "rosbag2": rosbag}
 
@@ -141,12 +144,15 @@ def _read_back(program: Program, fmt: str | None) -> ProgramFile:
 
 
 def make_program(
-    run: RunData, params: ProgramParams | None = None, fmt: str | None = None, strict_limits: bool | None = None
+    run: RunData, params: ProgramParams | None = None, fmt: str | None = None, strict_limits: bool | None = None,
+    on_built: Callable[[Program], None] | None = None,
 ) -> tuple[Program, dict, CheckResult]:
     """Build the program of ``run`` and check it as format ``fmt`` would write it (None: the exact model).
 
     Returns (program, summary dict, check result); nothing is written.  The workbench panel calls this.
     ``strict_limits`` (None: the run's own ``robot.strict_limits``): every estimated limit refuses.
+    ``on_built(program)``: called with the program to be written once it is built, before the check
+    (:func:`export_program` starts writing it there).
     """
     strict = run.strict_limits if strict_limits is None else strict_limits
     params = ProgramParams() if params is None else params
@@ -159,6 +165,8 @@ def make_program(
         if hasattr(module, "written_factor"):  # ur: the controller cycle; ros2: the goal rate (issue 21)
             decimation = decimate_program(program, module.written_factor(program, params))
             program = decimation.program
+    if on_built is not None:
+        on_built(program)
     from dataclasses import replace
 
     check = check_file(replace(_read_back(program, fmt), payload=program.payload), strict)
@@ -265,17 +273,31 @@ def export_program(
     if not isinstance(run, RunData):
         refuse_before_reading(run_header(run), module, odometer_out is not None, out)
         run = load_run(run, with_imu=fmt == "rosbag2", with_speed=want_speed, all_columns=False)
-    program, summary, check = make_program(run, params, fmt, strict_limits)
-    if not check.passed:
-        raise ProgramRejected(f"program refused, nothing written: {check.violation}")
-    signals = None
-    if want_speed and run.speed is not None:
-        signals = odometer_signals(program, run, odometer)
-        summary["odometer"] = {"axles": list(signals.axles), "wheel_radius_m": signals.radius_summary,
-                               "slip": signals.slip_source}
-    elif odometer_out is not None:
-        raise InputError("--odometer: the run's scenario has no speed profile (a CSV recording); leave it out")
-    if fmt == "ur":
+    with contextlib.ExitStack() as stack:  # on leaving: the writer is waited for, then its file published or removed
+        writing: list[Future] = []
+        on_built = None
+        if getattr(module, "WRITES_ONE_FILE", False):  # c4g: written while the checker runs, published on a pass
+            staged = stack.enter_context(staged_file(out))
+            pool = stack.enter_context(ThreadPoolExecutor(max_workers=1))
+
+            def on_built(program: Program) -> None:
+                writing.append(pool.submit(module.write, program, staged))
+
+        program, summary, check = make_program(run, params, fmt, strict_limits, on_built)
+        if not check.passed:
+            raise ProgramRejected(f"program refused, nothing written: {check.violation}")
+        signals = None
+        if want_speed and run.speed is not None:
+            signals = odometer_signals(program, run, odometer)
+            summary["odometer"] = {"axles": list(signals.axles), "wheel_radius_m": signals.radius_summary,
+                                   "slip": signals.slip_source}
+        elif odometer_out is not None:
+            raise InputError("--odometer: the run's scenario has no speed profile (a CSV recording); leave it out")
+        for future in writing:
+            future.result()
+    if writing:
+        paths = [str(out)]
+    elif fmt == "ur":
         paths = module.write(program, out, rig=run.rig)
     elif fmt == "rosbag2":
         paths = module.write(program, out, run=run, odometer=signals)

@@ -46,6 +46,27 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w", encoding: str | N
         raise
 
 
+@contextlib.contextmanager
+def staged_file(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A hidden sibling name of ``path`` (``.<name>.staged-<pid>-<random>``) to write a file under while the caller
+    still decides whether it may exist: it is renamed onto ``path`` (with the permissions ``path`` has, or a new
+    file's) if the block succeeds, and removed if the block raises. A program export writes its file there while
+    the checker runs, and publishes it only on a pass (``pipeline.programs.export``)."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=f".{target.name}.staged-{os.getpid()}-", dir=target.parent)
+    os.close(fd)
+    staged = Path(name)
+    try:
+        yield staged
+        os.chmod(staged, _final_mode(target))
+        os.replace(staged, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(staged)
+        raise
+
+
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
     with atomic_open(path, "w") as handle:
