@@ -245,6 +245,11 @@ def _display_clik(clik: ClikResult, keep: bool = True) -> ClikResult:
     )
 
 
+LONG_RUN_SAMPLES = 500_000
+"""From this many input samples (500 s at 1 kHz) a one-shot run gives the heap's free memory back between stages
+(:mod:`pipeline.memory`; a trim costs 1–20 ms, nothing beside an hour's gigabytes, too much for a campaign's
+short runs)."""
+
 IMU_BLOCK = 65_536
 """Samples per block of the ideal virtual IMU (:func:`_compact_imu`)."""
 
@@ -311,6 +316,7 @@ class StagedPipeline:
         self.keep_display = keep_display or retain
         self._cache: dict[str, tuple[Any, Any]] = {}
         self._progress: StageProgress | None = None  # of the run in progress (one run at a time)
+        self._release_memory = False  # of the run in progress: a long one-shot run trims the heap between stages
 
     def _stage(self, name: str, key: Any, compute: Callable[[], Any], timings: dict[str, float]) -> Any:
         cached = self._cache.get(name)
@@ -320,10 +326,10 @@ class StagedPipeline:
         if self._progress is not None:
             self._progress(name, 0.0)
         start = time.perf_counter()
-        if not self.retain:  # what the previous stages' reductions freed (pipeline/memory.py)
+        if self._release_memory:  # what the previous stages' reductions freed (pipeline/memory.py)
             release_free_memory()
         value = compute()
-        if not self.retain:  # a one-shot run: the stage's freed temporaries go back to the system (an hour: GBs)
+        if self._release_memory:  # the stage's freed temporaries go back to the system (an hour-long run: GBs)
             release_free_memory()
         timings[name] = time.perf_counter() - start
         if self._progress is not None:
@@ -356,6 +362,9 @@ class StagedPipeline:
             scenario = self._stage("scenario", params.scenario, lambda: scenario_from_params(params), timings)
         else:
             timings["scenario"] = 0.0
+        self._release_memory = not self.retain and scenario.n >= LONG_RUN_SAMPLES
+        if self._release_memory:
+            release_free_memory()
         check_sample_budget(scenario.name, scenario.duration, scenario.sample_rate, params.clik.period)
         check_input_rate(params, scenario.sample_rate, scenario.name)  # judged band within the input's Nyquist
         resample_key = (scenario, params.clik.period)
@@ -400,7 +409,8 @@ class StagedPipeline:
             task = motion_task(motion, robot, params.clik)
             if not self.keep_display:  # the task reference holds what the CLIK tracks: the motion's arrays can go
                 motion = _display_motion(motion, keep=False)
-                release_free_memory()
+                if self._release_memory:
+                    release_free_memory()
             return run_clik(robot, task, params.clik, progress=report("clik"),
                             acceleration_limits=limit_policy(robot, strict).clik_acceleration_limits(robot.a_max))
 

@@ -189,7 +189,8 @@ def write_outputs(
             with open(staged["odometry"], "wb") as handle:
                 _write_csv(handle, *odometry_table(odometry))
             odometry = None
-        release_free_memory()  # the truth's simulation and the report's temporaries (an hour-long run: 0.2 GB)
+        if result.clik.t.shape[0] >= PARALLEL_ROWS:  # the truth's temporaries (an hour-long run: 0.2 GB)
+            release_free_memory()
         handles = {key: renames.enter_context(open(staged[key], "wb")) for key in ("joints", "imu")}
         from pipeline.storage.parquetwrite import write_parquet
 

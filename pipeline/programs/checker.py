@@ -272,6 +272,13 @@ def check_program(
             np.multiply(change, 1.0 / T**2, out=acceleration[1:-1])  # (q_{k+1} − 2 q_k + q_{k−1}) / T²
         else:
             speed[:] = step[0] / T
+    # torques along the same finite differences (rows 0 and M−1 at rest, as the start/end checks demand), computed
+    # on their threads while this one checks the limits below (the compiled RNEA releases the GIL)
+    from concurrent.futures import ThreadPoolExecutor
+
+    torque_pool = ThreadPoolExecutor(max_workers=1)
+    torque_parts = torque_pool.submit(program_torques, robot, payload, T, q, speed, acceleration)
+    torque_pool.shutdown(wait=False)  # the thread ends with its one task
     over_speed = np.abs(speed) > v_max + speed_tolerance
     refuses = policy.hard_mask("velocity", "checker")
     hit = _first(over_speed & refuses)
@@ -304,8 +311,7 @@ def check_program(
             candidates.append((end_time, 6, f"end: {names[j]} is still moving at the last row (t = {end_time:.3f} s);"
                                " the program must end at rest"))
 
-    # torques along the same finite differences (rows 0 and M−1 at rest, as the start/end checks demand)
-    parts = program_torques(robot, payload, T, q, speed, acceleration)
+    parts = torque_parts.result()
     torques = parts[0][1]
     for priority, label, key, kind, what in (
         (7, "torque", "torque", "torque", f"its limit ({torques.limit_source})"),

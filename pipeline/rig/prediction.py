@@ -170,12 +170,22 @@ def _sensor_and_torques(
     :func:`joint_derivatives` on each block with two samples of overlap either side (identical to differencing
     the whole series), so an hour-long run never holds full-length derivative or sensor-pose arrays.
     The torque series are for display (the verdict and report.json use the float64 peaks): stored as float32."""
+    from concurrent.futures import ThreadPoolExecutor
+
     samples = actual.shape[0]
     readings = np.empty((samples, 6))
     torques = TorqueAccumulator(robot, params.payload, samples, series_dtype=np.float32, keep_series=keep_series)
-    for block, velocity, acceleration in derivative_blocks(actual, period, CHUNK):
+
+    def sense(block: slice, velocity: np.ndarray, acceleration: np.ndarray) -> None:
         imu = virtual_imu(robot, t[block], actual[block], period, velocity, acceleration)
         readings[block, :3] = imu.specific_force
         readings[block, 3:] = imu.angular_rate
-        torques.add(block.start, actual[block], velocity, acceleration)
+
+    # the IMU of a block on a second thread while this one computes its torques: both compiled kernels release
+    # the GIL (virtual_imu_kernel, rnea_kernel), each block's values are those of the serial loop
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        for block, velocity, acceleration in derivative_blocks(actual, period, CHUNK):
+            sensing = pool.submit(sense, block, velocity, acceleration)
+            torques.add(block.start, actual[block], velocity, acceleration)
+            sensing.result()
     return SensorReadings(t, _read_only(readings)), torques.result(t)
