@@ -324,6 +324,10 @@ def signal_metrics(
     return compare_signals(reference, (reproduced,), sample_rate, params)[0]
 
 
+COMPARE_THREADS = 2
+"""Threads :func:`compare_signals` spreads the channels over (the two cores of the lab PC)."""
+
+
 def compare_signals(
     reference: np.ndarray, reproduced: Sequence[np.ndarray], sample_rate: float, params: MetricsParams
 ) -> list[tuple[dict[str, ChannelMetrics], Spectra]]:
@@ -333,16 +337,18 @@ def compare_signals(
     keep = _trim_slice(reference.shape[0], sample_rate, params.trim)
     nperseg = welch_segment_samples(keep.stop - keep.start, sample_rate, params.segment)
     tiny = np.finfo(float).tiny
-    outputs = [({}, [], [], []) for _ in reproduced]  # channels, gains, phases, coherences of each reproduction
-    frequency = np.zeros(1)
-    for i, name in enumerate(CHANNELS):
+
+    def channel(i: int) -> list[tuple[ChannelMetrics, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """Channel ``i`` of every reproduction: (metrics, gain, phase, coherence, frequency)."""
+        name = CHANNELS[i]
         ref_band = band_limited(reference[:, i], params, sample_rate)
         ref_band_high = _highpass(ref_band, params.band_low_hz, sample_rate)[keep]  # filtered once, used twice
         reference_rms_band = float(np.std(ref_band_high))
         ref_band = ref_band[keep]
         reference_rms = float(np.std(ref_band))
         ref_raw = np.asarray(reference[keep, i], dtype=float)
-        for (channels, gains, phases, coherences), values in zip(outputs, reproduced, strict=True):
+        found = []
+        for values in reproduced:
             rep_band = band_limited(values[:, i], params, sample_rate)
             _, nrmse_band = _nrmse(ref_band_high, _highpass(rep_band, params.band_low_hz, sample_rate)[keep])
             rep_band = rep_band[keep]
@@ -361,10 +367,7 @@ def compare_signals(
             in_band_power = p_xx[band] if band.any() else np.zeros(1)
             energetic = in_band_power >= ENERGETIC_FRACTION * float(np.max(in_band_power)) \
                 if np.max(in_band_power) > 0 else np.zeros(in_band_power.shape, dtype=bool)
-            gains.append(np.abs(transfer))
-            phases.append(np.angle(transfer))
-            coherences.append(coherence)
-            channels[name] = ChannelMetrics(
+            metrics = ChannelMetrics(
                 channel=name,
                 unit=CHANNEL_UNITS[name],
                 rms_error=rms_error,
@@ -380,7 +383,24 @@ def compare_signals(
                 energetic_bins=int(np.count_nonzero(energetic)),
                 band_bins=int(coh.size) if band.any() else 0,
             )
-        del ref_band, ref_band_high, ref_raw
+            found.append((metrics, np.abs(transfer), np.angle(transfer), coherence, frequency))
+        return found
+
+    # the channels on COMPARE_THREADS threads (the zero-phase filters and the FFTs release the GIL); each channel's
+    # operations are those of one serial pass, assembled in channel order
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=COMPARE_THREADS) as pool:
+        per_channel = list(pool.map(channel, range(len(CHANNELS))))
+    outputs = [({}, [], [], []) for _ in reproduced]  # channels, gains, phases, coherences of each reproduction
+    frequency = per_channel[-1][-1][4] if per_channel[-1] else np.zeros(1)  # the same bins for every channel
+    for found in per_channel:
+        for (channels, gains, phases, coherences), (metrics, gain, phase, coherence, _) in zip(
+                outputs, found, strict=True):
+            channels[metrics.channel] = metrics
+            gains.append(gain)
+            phases.append(phase)
+            coherences.append(coherence)
     results = []
     for channels, gains, phases, coherences in outputs:
         spectra = Spectra(frequency, np.array(gains), np.array(phases), np.array(coherences))
