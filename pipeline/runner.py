@@ -209,6 +209,13 @@ def sensor_input(imu: ImuResult, rig: Any = None) -> np.ndarray:
     if rig is not None:
         return np.asarray(rig.reproduced)
     return np.hstack([imu.specific_force, imu.angular_rate])
+
+
+def _display_copy(values: np.ndarray, keep: bool) -> np.ndarray:
+    """A display-only array as a one-shot run keeps it: float32, or empty (its trailing shape) when not kept."""
+    return np.asarray(values if keep else values[:0], dtype=np.float32)
+
+
 def _display_motion(motion: MotionReference, keep: bool = True) -> MotionReference:
     """``motion`` once the CLIK has tracked it, as a one-shot run keeps it: nothing downstream computes with the
     position, velocity, acceleration, rotation, angular velocity and channels (only the 3-D view's target pose and
@@ -219,7 +226,7 @@ def _display_motion(motion: MotionReference, keep: bool = True) -> MotionReferen
     import dataclasses
 
     def single(values: np.ndarray) -> np.ndarray:
-        return np.asarray(values if keep else values[:0], dtype=np.float32)
+        return _display_copy(values, keep)
 
     return dataclasses.replace(
         motion, position=single(motion.position), velocity=single(motion.velocity),
@@ -236,11 +243,8 @@ def _display_clik(clik: ClikResult, keep: bool = True) -> ClikResult:
     four are not kept at all (empty, with their trailing shape)."""
     import dataclasses
 
-    def single(values: np.ndarray) -> np.ndarray:
-        return np.asarray(values if keep else values[:0], dtype=np.float32)
-
     return dataclasses.replace(
-        clik, **{name: single(getattr(clik, name))
+        clik, **{name: _display_copy(getattr(clik, name), keep)
                  for name in ("position_error", "orientation_error", "manipulability", "yaw")},
     )
 
