@@ -596,3 +596,74 @@ def test_stated_static_segments_are_whole_quiet_windows_of_the_run(round_trip):
         assert stop + dt == pytest.approx(round(stop + dt), abs=1e-9)
         inside = (t >= start) & (t <= stop)
         assert np.abs(values[inside, 3:]).max() < 2e-3
+
+
+def test_error_model_output_by_hand_mount_matrix_bias_saturation_quantisation():
+    """y = Q(sat((I + K)·R_mᵀ·x + b₀)) for a constant input, every term worked out by hand (noise-free):
+    R_m = Rz(90°), so R_mᵀ·[1, 2, 3] = [2, −1, 3]; K from ``scale_factor`` (diagonal) and ``cross_axis``
+    (K_xy K_xz K_yx K_yz K_zx K_zy); sat() clips at ``range`` before Q() rounds to ``lsb`` (the z axis shows the
+    order: 3.44 clipped to 2.95, then 2.95/0.2 = 14.75 → 15 counts = 3.0)."""
+    t = np.arange(100) / 100.0
+    ideal = np.tile([1.0, 2.0, 3.0, 0.1, 0.2, 0.3], (t.size, 1))
+    accel = TriadErrorParams(bias=(0.5, 0.0, -0.5), scale_factor=(0.1, 0.2, 0.3),
+                             cross_axis=(0.01, 0.02, 0.03, 0.04, 0.05, 0.06), range=2.95, lsb=0.2)
+    model = SensorModelParams(enabled=True, mount_rpy=(0.0, 0.0, math.pi / 2), accel=accel)
+    sim = simulate_sensor(t, ideal, model)
+    # A·[2, −1, 3] = [2.2 − 0.01 + 0.06, 0.06 − 1.2 + 0.12, 0.10 − 0.06 + 3.9] = [2.25, −1.02, 3.94]; + b₀
+    # = [2.75, −1.02, 3.44]; clipped at 2.95: [2.75, −1.02, 2.95]; in counts of 0.2: [13.75, −5.1, 14.75]
+    np.testing.assert_allclose(sim.specific_force, np.tile([2.8, -1.0, 3.0], (t.size, 1)), atol=1e-12)
+    np.testing.assert_allclose(sim.angular_rate, np.tile([0.2, -0.1, 0.3], (t.size, 1)), atol=1e-12)  # R_mᵀ·ω
+    np.testing.assert_array_equal(sim.t, t)
+    assert sim.sample_rate == pytest.approx(100.0)
+    # a negative excursion saturates at −range
+    low = simulate_sensor(t, -10.0 * ideal, dataclasses.replace(model, accel=TriadErrorParams(range=4.0)))
+    np.testing.assert_allclose(low.specific_force[0], [-4.0, 4.0, -4.0], atol=1e-12)  # R_mᵀ·[−10, −20, −30]
+
+
+def test_error_model_samples_at_its_own_rate_and_holds_onto_the_grid():
+    """output_rate 25 Hz on a 100 Hz grid: samples at t₀ + k/25 of the (linear) input, exactly; white noise of
+    density N has the per-sample σ = N·√(output rate) (not the input rate); on the grid, each time holds the latest
+    sample at or before it (zero-order hold: value(t) = ⌊25 t⌋/25 for the input f_x = t)."""
+    from pipeline.sensor.errormodel import simulate_on_grid
+
+    t = np.arange(400) / 100.0
+    ideal = np.zeros((t.size, 6))
+    ideal[:, 0] = t
+    model = SensorModelParams(enabled=True, output_rate=25.0)
+    sim = simulate_sensor(t, ideal, model)
+    np.testing.assert_allclose(sim.t, np.arange(100) / 25.0, atol=1e-12)  # ⌊3.99·25⌋ + 1 = 100 samples
+    np.testing.assert_allclose(sim.specific_force[:, 0], sim.t, atol=1e-12)
+    assert sim.sample_rate == 25.0
+    held = simulate_on_grid(t, ideal, model)
+    np.testing.assert_allclose(held[:, 0], np.floor(25.0 * t + 1e-9) / 25.0, atol=1e-12)
+    density = 1e-3
+    long_t = np.arange(40_000) / 100.0
+    noisy = simulate_sensor(long_t, np.zeros((long_t.size, 6)), SensorModelParams(
+        enabled=True, seed=2, output_rate=25.0, gyro=TriadErrorParams(noise_density=density)))
+    np.testing.assert_allclose(noisy.angular_rate.std(axis=0), density * 5.0, rtol=0.03)  # 10 000 samples
+    np.testing.assert_array_equal(noisy.specific_force, 0.0)
+
+
+def test_error_model_anti_alias_filter_gain_and_nyquist_check():
+    """The anti-alias filter is a Butterworth of the stated order and cutoff, started settled: a constant input
+    passes unchanged from the first sample, the gain at the cutoff is 1/√2 (any order) and at twice the cutoff
+    1/√(1 + 2^(2n)) (closed form |H(jω)|² = 1/(1 + (ω/ω_c)^(2n))); a cutoff at the input Nyquist frequency is
+    refused naming the field."""
+    from pipeline.errors import ParameterError
+    from pipeline.sensor.errormodel import check_model
+
+    rate = 1000.0
+    t = np.arange(int(20 * rate)) / rate
+    constant = np.tile([0.3, -0.2, 9.81, 0.01, 0.02, -0.03], (t.size, 1))
+    model = SensorModelParams(enabled=True, anti_alias_hz=10.0, anti_alias_order=3)
+    np.testing.assert_allclose(simulate_sensor(t, constant, model).specific_force, constant[:, :3], atol=1e-9)
+    tail = t > 10.0
+    for frequency, gain in ((10.0, 1 / math.sqrt(2)), (20.0, 1 / math.sqrt(1 + 2.0**6))):
+        ideal = np.zeros((t.size, 6))
+        ideal[:, 3] = np.sin(2 * np.pi * frequency * t)
+        out = simulate_sensor(t, ideal, model).angular_rate[tail, 0]
+        # the digital filter is designed on the bilinear transform's prewarped cutoff: a few ‰ from analogue here
+        assert math.sqrt(2.0) * out.std() == pytest.approx(gain, rel=0.01)
+    check_model(dataclasses.replace(model, anti_alias_hz=499.0), rate)
+    with pytest.raises(ParameterError, match=r"sensor\.anti_alias_hz.*500 Hz"):
+        check_model(dataclasses.replace(model, anti_alias_hz=500.0), rate)
