@@ -667,3 +667,79 @@ def test_error_model_anti_alias_filter_gain_and_nyquist_check():
     check_model(dataclasses.replace(model, anti_alias_hz=499.0), rate)
     with pytest.raises(ParameterError, match=r"sensor\.anti_alias_hz.*500 Hz"):
         check_model(dataclasses.replace(model, anti_alias_hz=500.0), rate)
+
+
+def test_coarse_time_alignment_alone_finds_offset_and_clock_rate_past_a_rest():
+    """The correlation stage alone (before the Gauss–Newton refinement that ``analyse`` adds), on the known run
+    sampled exactly at t = 3.2 s + τ/(1 + 150 ppm), the recording starting in the run's 20 s rest: the offset within
+    2 ms (a tenth of the 20 ms correlation grid) and the clock rate within 60 ppm (1 ms over the 73 s between the
+    first and last window centres is 14 ppm). Before the flat-window check the rest window's correlation was
+    rounding noise (peak 1.2e16) and gave 0.11 s and −1778 ppm."""
+    from pipeline.sensor.alignment import estimate_time_alignment
+
+    t, x = known_run(duration=90.0, rest=20.0)
+    tau = np.arange(int(84 * RATE)) / RATE
+    run_time = OFFSET + tau / (1.0 + PPM * 1e-6)
+    y = np.column_stack([np.interp(run_time, t, x[:, i]) for i in range(6)])
+    time = estimate_time_alignment(tau, y, t, x)
+    assert time.drift_observable and len(time.windows) == 8
+    assert abs(time.offset - OFFSET) < 2e-3
+    assert abs(time.clock_ppm - PPM) < 60.0
+    assert all(c <= 1.0 + 1e-9 for _, _, c in time.windows)  # Pearson coefficients
+    assert time.windows[0][2] < 0.5 and all(c > 0.99 for _, _, c in time.windows[1:])  # the rest cannot match
+    np.testing.assert_allclose(time.run_time(tau[[0, -1]]), [time.offset, time.offset + tau[-1] / (1 + time.clock_ppm
+                                                                                                    * 1e-6)])
+
+
+def test_time_refinement_is_exact_in_one_step_on_a_linear_prediction():
+    """On a prediction linear in time, x(t) = c·t + d, the Gauss–Newton step y − x(t) ≈ ẋ·(d₀ + d₁τ) is exact:
+    from offset 3.25 s and 0 ppm it lands on 3.2 s and 150 ppm (any channel weights); with the drift not
+    observable the clock rate stays at 0 ppm and only the offset moves (exact when the truth is 0 ppm)."""
+    from pipeline.sensor.alignment import TimeAlignment, refine_time_alignment
+
+    pred_t = np.arange(0.0, 100.0, 0.01)
+    slopes = np.array([0.1, -0.2, 0.05, 0.01, 0.02, -0.03])
+    pred = pred_t[:, None] * slopes + np.arange(6.0)
+    tau = np.arange(0.0, 80.0, 0.05)
+    weights = np.arange(1.0, 7.0)
+
+    def measured(offset, ppm):
+        return (offset + tau / (1.0 + ppm * 1e-6))[:, None] * slopes + np.arange(6.0)
+
+    start = TimeAlignment(3.25, 0.0, 0.9, (), True)
+    refined = refine_time_alignment(start, tau, measured(OFFSET, PPM), pred_t, pred, weights)
+    assert refined.offset == pytest.approx(OFFSET, abs=1e-9)
+    assert refined.clock_ppm == pytest.approx(PPM, abs=1e-4)
+    assert (refined.peak_correlation, refined.drift_observable) == (0.9, True)
+    fixed = refine_time_alignment(TimeAlignment(3.25, 0.0, 0.9, (), False), tau, measured(OFFSET, 0.0), pred_t,
+                                  pred, weights)
+    assert fixed.offset == pytest.approx(OFFSET, abs=1e-9) and fixed.clock_ppm == 0.0
+
+
+def test_correlation_peak_is_the_vertex_of_the_parabola_through_its_neighbours():
+    from pipeline.sensor.alignment import _peak
+
+    k = np.arange(10.0)
+    assert _peak(-((k - 3.3) ** 2)) == pytest.approx((3.3, -0.09))  # a parabola: its vertex exactly
+    assert _peak(-((k - 6.8) ** 2)) == pytest.approx((6.8, -0.04))
+    assert _peak(k) == (9.0, 9.0)  # at the end: no neighbour on one side, the index itself
+    assert _peak(-k) == (0.0, 0.0)
+
+
+def test_initial_rotation_from_gravity_at_rest_and_rate_vectors_is_exact_on_exact_vectors():
+    """y = Rᵀ·x exactly: Wahba's solution is R itself, whether from gravity at rest and the rates above the
+    threshold, or (no rest, every rate below the threshold) from all the force and rate vectors."""
+    from pipeline.sensor.alignment import initial_rotation
+
+    truth = Rotation.from_euler("xyz", MOUNT).as_matrix()
+    t, x = known_run(duration=40.0, rest=10.0)
+    rest = t < 10.0
+
+    def in_sensor_axes(values):  # rows: y = Rᵀ x for both triads
+        return np.hstack([values[:, :3] @ truth, values[:, 3:] @ truth])
+
+    np.testing.assert_allclose(initial_rotation(x, in_sensor_axes(x), rest), truth, atol=1e-9)
+    slow = x[~rest].copy()
+    slow[:, 3:] *= 0.01 / np.abs(slow[:, 3:]).max()  # every rate below the 0.02 rad/s threshold
+    no_rest = np.zeros(len(slow), bool)
+    np.testing.assert_allclose(initial_rotation(slow, in_sensor_axes(slow), no_rest), truth, atol=1e-9)

@@ -96,13 +96,25 @@ def _correlate(pred: np.ndarray, rec: np.ndarray) -> np.ndarray:
     return total / norm
 
 
+FLAT_FEATURE_STD = 1e-6
+"""A feature of a window (standardised: unit std over the whole recording) that varies less than this is flat (a
+rest: |f| = g, |ω| = 0) and is left out of the window's correlation: its Pearson coefficient would be rounding
+noise over a norm of ~1e-14 (measured before this check: a window peak of 1.2e16 on a run whose recording
+starts in a 17 s rest, which then carried the clock-rate fit to −1778 ppm and the offset 0.11 s off)."""
+
+
 def _normalised_valid(target: np.ndarray, segment: np.ndarray) -> np.ndarray:
-    """Normalised cross-correlation (Pearson, summed over features) of ``segment`` at each offset in ``target``."""
+    """Normalised cross-correlation (Pearson, averaged over the features that vary) of ``segment`` at each offset
+    in ``target``."""
     length = segment.shape[0]
     total = np.zeros(target.shape[0] - length + 1)
+    used = 0
     for i in range(segment.shape[1]):
         seg = segment[:, i] - segment[:, i].mean()
-        seg_norm = math.sqrt(float(np.sum(seg**2))) or 1.0
+        seg_norm = math.sqrt(float(np.sum(seg**2)))
+        if seg_norm <= FLAT_FEATURE_STD * math.sqrt(length):  # a flat feature (rest) has no shape to match
+            continue
+        used += 1
         raw = signal.correlate(target[:, i], seg, mode="valid", method="fft")
         csum = np.concatenate([[0.0], np.cumsum(target[:, i])])
         csum2 = np.concatenate([[0.0], np.cumsum(target[:, i] ** 2)])
@@ -110,7 +122,7 @@ def _normalised_valid(target: np.ndarray, segment: np.ndarray) -> np.ndarray:
         # a target window with almost no energy (rest) cannot match: floor its energy at 1 % of the segment's
         window_var = np.maximum(csum2[length:] - csum2[:-length] - window_sum**2 / length, 0.01 * seg_norm**2 + 1e-30)
         total += raw / (seg_norm * np.sqrt(window_var))
-    return total / segment.shape[1]
+    return total / max(1, used)
 
 
 REFINE_SAMPLES = 120_000
