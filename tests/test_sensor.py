@@ -743,3 +743,69 @@ def test_initial_rotation_from_gravity_at_rest_and_rate_vectors_is_exact_on_exac
     slow[:, 3:] *= 0.01 / np.abs(slow[:, 3:]).max()  # every rate below the 0.02 rad/s threshold
     no_rest = np.zeros(len(slow), bool)
     np.testing.assert_allclose(initial_rotation(slow, in_sensor_axes(slow), no_rest), truth, atol=1e-9)
+
+
+def _exact_sensor_errors():
+    """A, b per triad and R (sensor → S) with every term non-zero, for the noise-free estimation tests. The A are
+    symmetric: a skew part common to both would be a rotation, which the estimate carries in R by convention."""
+    rotation = Rotation.from_euler("xyz", MOUNT).as_matrix()
+    accel = np.eye(3) + np.array([[0.01, 0.002, -0.001], [0.002, -0.008, 0.0015], [-0.001, 0.0015, 0.012]])
+    gyro = np.eye(3) + np.array([[-0.01, 0.001, 0.002], [0.001, 0.007, -0.001], [0.002, -0.001, 0.009]])
+    return rotation, {"accel": (accel, np.array([0.05, -0.03, 0.08])), "gyro": (gyro, np.array([4e-3, -2e-3, 3e-3]))}
+
+
+def test_error_estimate_is_exact_on_a_noise_free_recording_and_its_correction_inverts_it():
+    """y = A·Rᵀ·x + b exactly (no noise) on the well-excited known run: the least squares and Wahba iterations
+    land on R, A and b to rounding level, the residual is ~0, and ``corrected_in_s`` maps y back onto x."""
+    from pipeline.sensor.estimation import corrected_in_s, estimate_errors
+
+    rotation, errors = _exact_sensor_errors()
+    t, x = known_run(duration=60.0, rest=12.0)
+    y = np.hstack([x[:, cols] @ (rotation @ errors[name][0].T) + errors[name][1]
+                   for name, cols in (("accel", slice(0, 3)), ("gyro", slice(3, 6)))])
+    estimate = estimate_errors(x, y, 500.0, np.eye(3), max_iterations=30, tolerance_rad=1e-12)
+    np.testing.assert_allclose(estimate.rotation, rotation, atol=1e-8)
+    for name, (matrix, bias) in errors.items():
+        triad = estimate.triad(name)
+        np.testing.assert_allclose(triad.matrix, matrix, atol=1e-8)
+        np.testing.assert_allclose(triad.bias, bias, atol=1e-8)
+        np.testing.assert_allclose(triad.scale_factor, np.diag(matrix) - 1.0, atol=1e-8)
+        np.testing.assert_allclose(triad.cross_axis, matrix - np.diag(np.diag(matrix)), atol=1e-8)
+        assert triad.residual_rms.max() < 1e-8
+        np.testing.assert_allclose(triad.peak_abs, np.abs(y[:, 0:3] if name == "accel" else y[:, 3:6]).max(axis=0))
+    assert estimate.rotation_observable
+    np.testing.assert_allclose(corrected_in_s(y, estimate), x, atol=1e-7)
+
+
+def test_residual_band_rms_and_white_floor_of_a_spectrum_by_hand():
+    """Flat PSD S on bins of 0.05 Hz: band RMS = √(S·(bins in band)·df) for (0, 0.1], (0.1, 1], (1, 10],
+    (10, Nyquist] (2, 18, 180, 800 bins); the white floor is √(S̄/2) over 0.25–0.45 f_s only."""
+    from pipeline.sensor.estimation import _band_rms, _white_floor
+
+    frequency = np.arange(1001) * 0.05  # 0 … 50 Hz: f_s = 100 Hz
+    psd = np.full((frequency.size, 3), 2.0) * np.array([1.0, 4.0, 9.0])
+    expected = np.sqrt(np.array([2, 18, 180, 800])[:, None] * 0.05 * 2.0) * np.array([1.0, 2.0, 3.0])
+    np.testing.assert_allclose(_band_rms(frequency, psd), expected, rtol=1e-12)
+    floor = np.full((frequency.size, 3), 100.0)
+    floor[(frequency >= 25.0) & (frequency <= 45.0)] = 8.0
+    np.testing.assert_allclose(_white_floor(frequency, floor, 100.0), 2.0, rtol=1e-12)
+
+
+def test_prediction_is_low_passed_only_when_sampled_faster_and_interpolated_linearly():
+    """The prediction at 500 Hz for a 400 Hz recording goes through a 6th-order Butterworth at 0.45·400 = 180 Hz,
+    zero phase: a 10 Hz sine passes, a 190 Hz one keeps |H|² = 1/(1 + (tan(π·190/500)/tan(π·180/500))¹²) (the
+    digital Butterworth's closed form, bilinear with a prewarped cutoff; filtfilt squares the gain);
+    at the recording's own rate it is untouched. ``prediction_at`` interpolates linearly, clamped."""
+    from pipeline.sensor.estimation import filtered_prediction, prediction_at
+
+    t = np.arange(5000) / 500.0
+    values = np.column_stack([np.sin(2 * np.pi * 10.0 * t), np.sin(2 * np.pi * 190.0 * t), *([np.zeros_like(t)] * 4)])
+    filtered = filtered_prediction(t, values, 400.0)
+    middle = slice(1000, 4000)
+    np.testing.assert_allclose(filtered[middle, 0], values[middle, 0], atol=1e-3)
+    gain = 1.0 / (1.0 + (math.tan(math.pi * 190 / 500) / math.tan(math.pi * 180 / 500)) ** 12)
+    assert filtered[middle, 1].std() / values[middle, 1].std() == pytest.approx(gain, rel=0.02)
+    assert filtered_prediction(t, values, 500.0) is values
+    ramp = np.column_stack([t * k for k in range(1, 7)])
+    np.testing.assert_allclose(prediction_at(t, ramp, np.array([-1.0, 0.0031, 5.0, 20.0])),
+                               np.outer([0.0, 0.0031, 5.0, t[-1]], np.arange(1, 7)), atol=1e-12)
