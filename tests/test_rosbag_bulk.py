@@ -243,3 +243,40 @@ def test_the_reference_stream_is_the_run_in_every_block(tmp_path: Path, monkeypa
     fz = np.array([m.linear_acceleration.z for _, m in reference])
     np.testing.assert_array_equal(fx, run.reference_imu[:, 0])
     np.testing.assert_array_equal(fz, run.reference_imu[:, 2])
+
+
+def test_urdf_joint_transforms_against_scipy_rotations():
+    """The /tf arithmetic on its own, against scipy's rotations (an independent implementation): the URDF rpy as
+    R = Rz(yaw)·Ry(pitch)·Rx(roll); a revolute joint's child pose origin·Rot(axis, q); a prismatic joint translates
+    by origin_rotation·axis·q; a joint without origin or axis takes the URDF defaults (0 and x), an axis is
+    normalised, a transmission's joint reference is not a joint; a 2-number origin is refused."""
+    from scipy.spatial.transform import Rotation
+
+    from pipeline.programs.urdftf import fixed_transform, moving_transforms, rpy_quaternion, urdf_joints
+
+    rpy = (0.3, -0.7, 1.9)
+    np.testing.assert_allclose(rpy_quaternion(*rpy), Rotation.from_euler("xyz", rpy).as_quat(), atol=1e-12)
+    text = """<robot name="r">
+      <link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+      <joint name="j1" type="revolute"><parent link="a"/><child link="b"/>
+        <origin xyz="0.1 -0.2 0.3" rpy="0.3 -0.7 1.9"/><axis xyz="0 0 2"/></joint>
+      <joint name="j2" type="prismatic"><parent link="b"/><child link="c"/>
+        <origin xyz="1 2 3" rpy="0 0 1.5707963267948966"/><axis xyz="1 0 0"/></joint>
+      <joint name="j3" type="fixed"><parent link="c"/><child link="d"/></joint>
+      <transmission name="t"><joint name="j1"/></transmission>
+    </robot>"""
+    j1, j2, j3 = urdf_joints(text)
+    assert (j1.name, j1.kind, j1.parent, j1.child, j1.axis) == ("j1", "revolute", "a", "b", (0.0, 0.0, 1.0))
+    q = np.array([0.0, 0.4, -1.2])
+    pose = moving_transforms(j1, q)
+    np.testing.assert_allclose(pose[:, :3], np.tile([0.1, -0.2, 0.3], (3, 1)))
+    expected = Rotation.from_euler("xyz", rpy) * Rotation.from_rotvec(np.outer(q, [0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(pose[:, 3:] * np.sign(pose[:, 6:7]), expected.as_quat() * np.sign(
+        expected.as_quat()[:, 3:4]), atol=1e-12)
+    slide = moving_transforms(j2, np.array([0.0, 0.5]))
+    np.testing.assert_allclose(slide[:, :3], [[1.0, 2.0, 3.0], [1.0, 2.5, 3.0]], atol=1e-12)  # x of b → y of a
+    np.testing.assert_allclose(np.abs(slide[:, 3:]), np.tile([0, 0, np.sqrt(0.5), np.sqrt(0.5)], (2, 1)), atol=1e-12)
+    assert (j3.xyz, j3.quaternion, j3.axis) == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (1.0, 0.0, 0.0))
+    np.testing.assert_array_equal(fixed_transform(j1), [0.1, -0.2, 0.3, *rpy_quaternion(*rpy)])
+    with pytest.raises(ValueError, match="three numbers"):
+        urdf_joints(text.replace('xyz="1 2 3"', 'xyz="1 2"'))
