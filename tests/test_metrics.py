@@ -164,3 +164,79 @@ def test_widest_good_band_needs_two_bins_and_takes_the_longest_run():
     assert _widest_band(f, np.array([0, 1, 1, 0, 1, 0, 0, 0], dtype=bool)) == (0.5, 1.0)  # two bins: a band
     assert _widest_band(f, np.array([1, 1, 0, 1, 1, 1, 0, 1], dtype=bool)) == (1.5, 2.5)  # the longest of three
     assert _widest_band(f, np.array([0, 1, 0, 1, 0, 0, 0, 1], dtype=bool)) is None  # single bins only
+
+
+def test_joint_metrics_by_hand():
+    """Margins to the nearer limit, peak ratios at the first sample of the largest |value|, the CLIK errors after
+    the trimmed start (a 5 m spike inside it does not count), a trim longer than the run keeps the last sample."""
+    from pipeline.evaluation.metrics import joint_metrics
+
+    t = np.arange(200) * 0.01
+    q = np.column_stack([0.2 * np.sin(np.pi * t), -0.5 + 0.1 * t])
+    velocity = np.zeros((200, 2))
+    velocity[57, 0], velocity[90, 0] = -3.0, 3.0  # the first of two equal peaks counts
+    velocity[10, 1] = 1.0
+    acceleration = np.zeros((200, 2))
+    acceleration[120, 1], acceleration[5, 0] = 10.0, -4.0
+    position_error = np.zeros((200, 3))
+    position_error[3] = [5.0, 0.0, 0.0]
+    position_error[50] = [0.3, -0.4, 0.0]  # |e| = 0.5
+    orientation_error = np.zeros(200)
+    orientation_error[[2, 70]] = [1.0, 0.02]
+    manipulability = np.linspace(0.5, 0.1, 200)
+    joints = joint_metrics(t, q, velocity, acceleration, np.array([-1.0, -1.0]), np.array([0.5, 1.0]),
+                           np.array([2.0, 4.0]), np.array([8.0, 20.0]), ("a", "b"), manipulability,
+                           position_error, orientation_error, trim_steps=10)
+    # q₀ ∈ [−0.2, 0.2]: min(−0.2 + 1, 0.5 − 0.2) = 0.3; q₁ ∈ [−0.5, −0.301]: min(−0.5 + 1, 1 + 0.301) = 0.5
+    assert joints.margin == pytest.approx((0.3, 0.5), abs=1e-4)
+    assert joints.peak_speed_ratio == pytest.approx((1.5, 0.25))
+    assert joints.peak_speed_time == pytest.approx((0.57, 0.10))
+    assert joints.peak_acceleration_ratio == pytest.approx((0.5, 0.5))
+    assert joints.peak_acceleration_time == pytest.approx((0.05, 1.20))
+    assert joints.min_manipulability == pytest.approx(0.1)
+    assert (joints.max_position_error, joints.max_orientation_error) == pytest.approx((0.5, 0.02))
+    assert joints.joint_names == ("a", "b")
+    late = joint_metrics(t, q, velocity, acceleration, np.array([-1.0, -1.0]), np.array([0.5, 1.0]),
+                         np.array([2.0, 4.0]), np.array([8.0, 20.0]), ("a", "b"), manipulability,
+                         position_error, orientation_error, trim_steps=500)
+    assert (late.max_position_error, late.max_orientation_error) == (0.0, 0.0)
+
+
+def test_joint_metrics_of_a_parabola_take_its_exact_derivatives():
+    """q = ½·a·t² + v₀·t: differences are exact on a parabola at their midpoints, so the peak |q̇| is the last
+    (backward) difference |v₀ + a·(t_end − T/2)| and |q̈| = a (the ratios against the limits, by hand)."""
+    from pipeline.evaluation.metrics import joint_metrics_of
+
+    period = 0.004
+    t = np.arange(501) * period  # 0 … 2 s
+    q = np.column_stack([0.5 * 1.5 * t**2 - 1.0 * t, 0.5 * -0.6 * t**2])
+    zeros = np.zeros((t.size, 3))
+    joints = joint_metrics_of(t, q, period, np.full(2, -5.0), np.full(2, 5.0), np.array([4.0, 2.4]),
+                              np.array([3.0, 1.2]), ("a", "b"), np.ones(t.size), zeros, np.zeros(t.size), 0)
+    end = 2.0 - period / 2
+    assert joints.peak_speed_ratio == pytest.approx((abs(-1.0 + 1.5 * end) / 4.0, 0.6 * end / 2.4), rel=1e-9)
+    assert joints.peak_acceleration_ratio == pytest.approx((0.5, 0.5), rel=1e-6)  # 1.5/3, 0.6/1.2
+    assert joints.peak_speed_time == pytest.approx((2.0, 2.0))
+
+
+def test_reproduced_bandwidth_stops_at_the_first_bad_bin_above_the_band_floor():
+    """Bins from band_low_hz upward, each good if coherence ≥ level and |H| within ±tolerance dB: the bandwidth is
+    the last good bin before the first bad one (bins below band_low_hz do not count)."""
+    from pipeline.evaluation.metrics import reproduced_bandwidth
+
+    params = MetricsParams(band_low_hz=1.0, coherence_level=0.9, gain_tolerance_db=1.0)
+    frequency = np.arange(11.0)
+    gain = np.ones(11)
+    coherence = np.ones(11)
+    gain[0] = 5.0  # below the band floor
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 10.0
+    edge = 10 ** (1.0 / 20.0)
+    gain[6] = edge * 1.001
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 5.0
+    gain[6] = edge * 0.999  # inside the tolerance
+    gain[8] = 0.999 / edge  # below −1 dB
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 7.0
+    coherence[3] = 0.899
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 2.0
+    coherence[1] = 0.5
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 0.0
