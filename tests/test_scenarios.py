@@ -308,3 +308,57 @@ def test_piecewise_linear_refuses_mismatched_or_decreasing_knots(knots, values):
 
     with pytest.raises(ValueError, match="matching 1-D knots"):
         PiecewiseLinear(np.array(knots), np.array(values))
+
+
+def test_carbody_kinematics_equal_finite_differences_of_the_carbody_pose() -> None:
+    """Every term of track.carbody_kinematics against the pose it describes, built here independently: the
+    centreline c(s) integrated from the hand-written curvature, cant and gradient knots (a left curve with its
+    clothoids, a vertical curve from −1 % to +2 %), the carbody point p = c + y·n_h(ψ_t) + z·e_z, the attitude
+    R = Rz(ψ) Ry(θ) Rx(φ) with vibration angles added; then f = Rᵀ(p̈ + g e_z) with p̈ by central differences and
+    ω = (Rᵀ Ṙ)^∨ from R(t − h)ᵀ R(t + h). Samples next to a knot (κ' or θ' jumps) are left out."""
+    from scipy.integrate import cumulative_trapezoid
+    from scipy.spatial.transform import Rotation
+
+    from pipeline.scenario.track import Curve, GradeChange, MotionBlock, Straight, Track, carbody_kinematics
+
+    radius, cant, spacing = 300.0, 0.1, 1.5
+    track = Track([Straight(20.0), Curve(radius, 60.0, 40.0, cant), Straight(50.0)],
+                  [GradeChange(at=30.0, gradient=0.02, vertical_radius=2000.0)], initial_gradient=-0.01)
+    h = 1e-3
+    t = np.arange(0.0, 14.0 + h / 2, h)
+    s, v, a = 5.0 * t + 0.4 * t**2, 5.0 + 0.8 * t, np.full(t.size, 0.8)
+
+    def wave(amplitude, frequency):  # value, first and second derivative of A·sin(2πft)
+        w = 2 * np.pi * frequency
+        return amplitude * np.sin(w * t), amplitude * w * np.cos(w * t), -amplitude * w * w * np.sin(w * t)
+
+    y, z = wave(0.01, 1.3), wave(0.005, 2.1)
+    roll, pitch, yaw = wave(0.01, 0.7)[:2], wave(0.008, 0.9)[:2], wave(0.006, 0.5)[:2]
+    block = MotionBlock(s, v, a, y, z, roll, pitch, yaw)
+    force, rate, attitude = carbody_kinematics(track, block, GRAVITY)
+
+    curve_knots = [0.0, 20.0, 60.0, 120.0, 160.0, 210.0]
+    kappa = np.interp(s, curve_knots, [0, 0, 1 / radius, 1 / radius, 0, 0])
+    phi_t = -np.arcsin(np.interp(s, curve_knots, [0, 0, cant, cant, 0, 0]) / spacing)
+    theta0, theta1 = np.arctan(0.01), -np.arctan(0.02)  # Ry positive is nose down: uphill is θ < 0
+    grade_knots = [0.0, 30.0, 30.0 + 2000.0 * abs(theta1 - theta0)]
+    theta_t = np.interp(s, grade_knots, [theta0, theta0, theta1])
+    psi_t = cumulative_trapezoid(kappa * v, t, initial=0.0)  # ψ̇_t = v·κ
+    tangent = np.column_stack([np.cos(theta_t) * np.cos(psi_t), np.cos(theta_t) * np.sin(psi_t), -np.sin(theta_t)])
+    centre = cumulative_trapezoid(tangent * v[:, None], t, axis=0, initial=0.0)
+    normal = np.column_stack([-np.sin(psi_t), np.cos(psi_t), np.zeros(t.size)])
+    p = centre + y[0][:, None] * normal + np.outer(z[0], [0.0, 0.0, 1.0])
+    phi, theta, psi = phi_t + roll[0], theta_t + pitch[0], psi_t + yaw[0]
+    np.testing.assert_allclose(attitude, np.column_stack([phi, theta, psi]), atol=1e-6)
+    rotation = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi]))  # Rz(ψ)·Ry(θ)·Rx(φ)
+
+    inner = np.arange(1, t.size - 1)
+    knots = np.array(curve_knots + grade_knots[1:])
+    away = np.min(np.abs(s[inner, None] - knots[None, :]), axis=1) > 10 * h * v[inner]
+    inner = inner[away]
+    acceleration = (p[inner + 1] - 2 * p[inner] + p[inner - 1]) / h**2
+    expected_force = rotation[inner].inv().apply(acceleration + [0.0, 0.0, GRAVITY])
+    np.testing.assert_allclose(force[inner], expected_force, atol=2e-4)  # m/s², of |f| ≈ 9.8 and 1 m/s² lateral
+    expected_rate = (rotation[inner - 1].inv() * rotation[inner + 1]).as_rotvec() / (2 * h)
+    np.testing.assert_allclose(rate[inner], expected_rate, atol=2e-6)  # rad/s
+    assert np.ptp(force[inner, 1]) > 0.5 and np.ptp(rate[inner, 2]) > 0.02  # the curve is in the window
