@@ -321,7 +321,7 @@ def test_carbody_kinematics_equal_finite_differences_of_the_carbody_pose() -> No
 
     from pipeline.scenario.track import Curve, GradeChange, MotionBlock, Straight, Track, carbody_kinematics
 
-    radius, cant, spacing = 300.0, 0.1, 1.5
+    radius, cant, spacing = 100.0, 0.1, 1.5  # a tight curve: the y·ψ̇_t² term reaches 1e-3 m/s²
     track = Track([Straight(20.0), Curve(radius, 60.0, 40.0, cant), Straight(50.0)],
                   [GradeChange(at=30.0, gradient=0.02, vertical_radius=2000.0)], initial_gradient=-0.01)
     h = 1e-3
@@ -332,7 +332,7 @@ def test_carbody_kinematics_equal_finite_differences_of_the_carbody_pose() -> No
         w = 2 * np.pi * frequency
         return amplitude * np.sin(w * t), amplitude * w * np.cos(w * t), -amplitude * w * w * np.sin(w * t)
 
-    y, z = wave(0.01, 1.3), wave(0.005, 2.1)
+    y, z = wave(0.05, 1.3), wave(0.005, 2.1)
     roll, pitch, yaw = wave(0.01, 0.7)[:2], wave(0.008, 0.9)[:2], wave(0.006, 0.5)[:2]
     block = MotionBlock(s, v, a, y, z, roll, pitch, yaw)
     force, rate, attitude = carbody_kinematics(track, block, GRAVITY)
