@@ -362,3 +362,49 @@ def test_carbody_kinematics_equal_finite_differences_of_the_carbody_pose() -> No
     expected_rate = (rotation[inner - 1].inv() * rotation[inner + 1]).as_rotvec() / (2 * h)
     np.testing.assert_allclose(rate[inner], expected_rate, atol=2e-6)  # rad/s
     assert np.ptp(force[inner, 1]) > 0.5 and np.ptp(rate[inner, 2]) > 0.02  # the curve is in the window
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"sample_rate": 0.5}, "sample_rate=0.5 Hz is out of range"),
+    ({"sample_rate": float("nan")}, "sample_rate=nan Hz"),
+    ({"duration": 0.0}, r"duration=0.0 s is out of range; use a value in \(0, 86400\]"),
+    ({"duration": 86400.5}, "duration=86400.5 s is out of range"),
+    ({"duration": float("inf")}, "duration=inf s"),
+    ({"duration": 0.01}, "duration=0.01 s gives fewer than 2 samples at 100.0 Hz"),
+    ({"seed": True}, "seed=True must be an integer"),
+    ({"seed": 1.0}, "seed=1.0 must be an integer"),
+])
+def test_make_scenario_refuses_each_bad_argument_naming_it(kwargs, message) -> None:
+    with pytest.raises(InputError, match=message):
+        make_scenario("standstill", **{"sample_rate": 100.0, **kwargs})
+
+
+def test_make_scenario_limits_are_inclusive_and_resample_refuses_rates_it_cannot_use() -> None:
+    """The edges themselves are accepted (1 Hz, 2 samples exactly, a numpy integer seed); resample refuses a rate
+    ≤ 0 and one that leaves fewer than 2 samples; at the same rate it copies (ratio 1)."""
+    assert make_scenario("standstill", sample_rate=100.0, duration=0.02).n == 3  # t = 0, 0.01, 0.02
+    assert make_scenario("standstill", sample_rate=1.0, duration=5.0, seed=np.int64(3)).n == 6
+    sc = make_scenario("standstill", sample_rate=100.0, duration=1.0)
+    for rate in (0.0, -5.0, float("inf")):
+        with pytest.raises(InputError, match="must be positive"):
+            scenarios.resample(sc, rate)
+    with pytest.raises(InputError, match="leaves fewer than 2 samples"):
+        scenarios.resample(sc, 0.5)  # ⌊1 s · 0.5 Hz⌋ + 1 = 1 sample
+    assert scenarios.resample(sc, 1.0).n == 2
+    same = scenarios.resample(sc, 100.0)
+    np.testing.assert_array_equal(same.specific_force, sc.specific_force)
+    assert same.info["resampled"]["method"] == "resample_poly 1/1"
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("t", np.zeros(1), "at least 2 samples"), ("t", np.zeros((3, 1)), "1-D"),
+    ("specific_force", np.zeros((3, 2)), r"specific_force must have shape \(3, 3\), got \(3, 2\)"),
+    ("angular_rate", np.zeros((4, 3)), r"angular_rate must have shape \(3, 3\)"),
+    ("attitude", np.zeros((3,)), r"attitude must have shape \(3, 3\)"),
+    ("speed", np.zeros((3, 1)), r"speed must have shape \(3,\), got \(3, 1\)"),
+])
+def test_a_scenario_of_mismatched_shapes_is_refused_naming_the_field(field, value, message) -> None:
+    arrays = {"t": np.arange(3.0), "specific_force": np.zeros((3, 3)), "angular_rate": np.zeros((3, 3)),
+              "speed": np.zeros(3), "attitude": np.zeros((3, 3))}
+    with pytest.raises(ValueError, match=message):
+        scenarios.Scenario(name="x", **{**arrays, field: value})
