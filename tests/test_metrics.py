@@ -240,3 +240,52 @@ def test_reproduced_bandwidth_stops_at_the_first_bad_bin_above_the_band_floor():
     assert reproduced_bandwidth(frequency, gain, coherence, params) == 2.0
     coherence[1] = 0.5
     assert reproduced_bandwidth(frequency, gain, coherence, params) == 0.0
+
+
+def _perfect_channels() -> dict:
+    """Hand-made metrics of a perfect reproduction of a well-excited reference on every channel."""
+    from pipeline.evaluation.metrics import CHANNEL_UNITS, ChannelMetrics
+
+    return {name: ChannelMetrics(name, CHANNEL_UNITS[name], rms_error=0.0, nrmse=0.0, nrmse_band=0.0, correlation=1.0,
+                                 mean_coherence=1.0, min_coherence=1.0, bandwidth_hz=10.0, reference_rms=1.0,
+                                 reference_rms_band=1.0) for name in CHANNELS}
+
+
+def test_verdict_fails_on_each_joint_figure_beyond_its_threshold_with_the_numbers():
+    """Manipulability below its minimum, CLIK position and orientation errors above theirs each fail the run with
+    the figure and the limit in the message (mm and degrees by hand); exactly at the thresholds it passes."""
+    thresholds = Thresholds()  # 1e-3 manipulability, 1 mm, 0.1°
+    channels = _perfect_channels()
+    assert verdict("gyro", channels, _joints(min_manipulability=1e-3, max_position_error=1e-3,
+                                             max_orientation_error=np.radians(0.1)), thresholds,
+                   MetricsParams()).passed
+    cases = [
+        (_joints(min_manipulability=5e-4), "manipulability drops to 5.00e-04 (minimum 1.0e-03): the arm passes near "
+                                           "a singularity"),
+        (_joints(max_position_error=2.5e-3), "CLIK position error reaches 2.50 mm (limit 1.00 mm)"),
+        (_joints(max_orientation_error=np.radians(0.25)), "CLIK orientation error reaches 0.250° (limit 0.100°)"),
+    ]
+    for joints, message in cases:
+        result = verdict("gyro", channels, joints, thresholds, MetricsParams())
+        assert not result.passed and result.failures == (message,)
+
+
+def test_verdict_refuses_non_finite_metrics_and_a_run_with_nothing_to_judge():
+    """A NaN metric (nan > limit is False) is a failure naming the channel, not a silent pass; judged channels
+    that do not vary, or hold too little energy, leave nothing to validate: a failure saying so."""
+    import dataclasses
+
+    channels = _perfect_channels()
+    channels["wy"] = dataclasses.replace(channels["wy"], nrmse=float("nan"))
+    result = verdict("gyro", channels, _joints(), Thresholds(), MetricsParams())
+    assert not result.passed
+    assert result.failures == ("wy: the metrics are not finite numbers (the reference or reproduced signal overflows "
+                               "or holds non-finite values); check the input data",)
+    still = {**channels, **{name: dataclasses.replace(channels[name], nrmse=None) for name in ("wx", "wy", "wz")}}
+    assert verdict("gyro", still, _joints(), Thresholds(), MetricsParams()).failures[0].startswith(
+        "none of the judged channels (wx, wy, wz) varies in this run")
+    faint = {**channels, **{name: dataclasses.replace(channels[name], reference_rms=1e-4, reference_rms_band=1e-4)
+                            for name in ("fx", "fy")}}
+    faint_result = verdict("accel", faint, _joints(), Thresholds(), MetricsParams())
+    assert any(f.startswith("none of the judged channels (fx, fy) holds enough energy") for f in faint_result.failures)
+    assert verdict("accel", channels, _joints(), Thresholds(), MetricsParams()).passed
