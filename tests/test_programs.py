@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import json
+import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -837,3 +840,116 @@ def test_summary_reports_torque_peaks_and_not_published(smart_six_program) -> No
     assert "limit not published" in text and "payload moment" in text
     # the payload's static share on axis 5 is bounded by m·g·(lever ≤ flange-to-axis-5 distance + 45 mm): tiny
     assert 0.0 < check.payload_peak[4] < 0.40 * G * 0.3
+
+
+class _FakeRobot:
+    """ur_rtde's RTDEControlInterface and RTDEReceiveInterface in one, recording every call; its actual joints
+    trail the last servoJ target by 0.01 rad and its clock starts at 1000 s and ticks 0.002 s per cycle."""
+
+    def __init__(self):
+        self.calls: list[tuple] = []
+        self.target = [0.0] * 6
+        self.clock = 1000.0
+
+    def moveJ(self, q, speed, acceleration):  # noqa: N802 (ur_rtde's names)
+        self.calls.append(("moveJ", list(q), speed, acceleration))
+        self.target = list(q)
+
+    def initPeriod(self):  # noqa: N802
+        self.calls.append(("initPeriod",))
+        return len(self.calls)
+
+    def servoJ(self, q, speed, acceleration, period, lookahead, gain):  # noqa: N802
+        self.calls.append(("servoJ", list(q), speed, acceleration, period, lookahead, gain))
+        self.target = list(q)
+
+    def waitPeriod(self, token):  # noqa: N802
+        self.calls.append(("waitPeriod", token))
+        self.clock += 0.002
+
+    def servoStop(self):  # noqa: N802
+        self.calls.append(("servoStop",))
+
+    def stopScript(self):  # noqa: N802
+        self.calls.append(("stopScript",))
+
+    def getTimestamp(self):  # noqa: N802
+        return self.clock
+
+    def getActualQ(self):  # noqa: N802
+        return [v - 0.01 for v in self.target]
+
+
+def test_ur_replay_streams_every_row_with_servoj_and_records_in_the_urdf_convention(tmp_path, monkeypatch, capsys):
+    """The replay script with a fake robot: moveJ to the first row at the header's speed and acceleration, one
+    initPeriod/servoJ/waitPeriod per row with the header's period, lookahead and gain, servoStop and stopScript at
+    the end; the record's t counts from the first sample and its joints are q_urdf = sign·(q_controller − offset)
+    worked out by hand. ``main`` refuses a run without --robot-ip (exit 2) and writes the record with one."""
+    import types
+
+    header = {"period_s": 0.002, "lookahead_s": 0.05, "gain": 500.0, "movej_speed_rad_s": 0.3,
+              "movej_acceleration_rad_s2": 0.6, "sign": [1, -1, 1, 1, -1, 1], "offset_deg": [0, 90, 0, 0, 0, 180],
+              "joints": ["a", "b", "c", "d", "e", "f"]}
+    rows = [[0.1 * k + 0.01 * j for j in range(6)] for k in range(3)]
+    robot = _FakeRobot()
+    recorded = ur_replay.stream(robot, robot, header, rows)
+    assert robot.calls[0] == ("moveJ", rows[0], 0.3, 0.6)
+    servo = [c for c in robot.calls if c[0] == "servoJ"]
+    assert servo == [("servoJ", row, 0.0, 0.0, 0.002, 0.05, 500.0) for row in rows]
+    assert [c[0] for c in robot.calls[1:5]] == ["initPeriod", "servoJ", "waitPeriod", "initPeriod"]
+    assert robot.calls[-2:] == [("servoStop",), ("stopScript",)]
+    np.testing.assert_allclose([r[0] for r in recorded], [0.0, 0.002, 0.004], atol=1e-9)
+    actual = rows[2][:]  # the last row's target less 0.01 rad, then sign·(q − offset)
+    expected = [s * (q - 0.01 - math.radians(o)) for q, s, o in zip(actual, header["sign"], header["offset_deg"],
+                                                                    strict=True)]
+    np.testing.assert_allclose(recorded[2][1:], expected, atol=1e-12)
+    assert ur_replay.to_urdf({}, [0.5] * 6) == [0.5] * 6  # no convention stated: the identity
+
+    stream = tmp_path / "p.csv"
+    lines = [f"# {key}: {json.dumps(value)}" for key, value in {**header, "home_rad": rows[0]}.items()]
+    lines += ["t,a,b,c,d,e,f"] + [",".join(f"{v:.9f}" for v in [0.002 * k, *row]) for k, row in enumerate(rows)]
+    stream.write_text("\n".join(lines) + "\n")
+    assert ur_replay.main([str(stream)]) == 2
+    assert "--robot-ip is needed" in capsys.readouterr().err
+    fake = _FakeRobot()
+    monkeypatch.setitem(sys.modules, "rtde_control", types.SimpleNamespace(RTDEControlInterface=lambda ip: fake))
+    monkeypatch.setitem(sys.modules, "rtde_receive", types.SimpleNamespace(RTDEReceiveInterface=lambda ip: fake))
+    record = tmp_path / "measured.csv"
+    assert ur_replay.main([str(stream), "--robot-ip", "10.0.0.2", "--record", str(record)]) == 0
+    out = record.read_text().splitlines()
+    assert out[0] == "t,q_a,q_b,q_c,q_d,q_e,q_f" and len(out) == 4
+    np.testing.assert_allclose([float(v) for v in out[3].split(",")[1:]], expected, atol=1e-9)
+    assert "stream OK: 3 rows, 0.0 s at 2 ms, lookahead 0.05 s, gain 500.0" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("# period_s: 0.002\n", "no column header"),
+    ("t,a\n0.0,x\n", "row 2 is not numbers"),
+    ("t,a,b\n0.0,1.0\n", "row 2 has 2 values, expected 3"),
+])
+def test_ur_replay_refuses_a_stream_it_cannot_read_with_the_row(tmp_path, text, message, capsys):
+    path = tmp_path / "s.csv"
+    path.write_text(text)
+    with pytest.raises(ur_replay.StreamError, match=message):
+        ur_replay.read_stream(str(path))
+    assert ur_replay.main([str(path), "--dry-run"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_ur_replay_check_names_settings_outside_ur_rtde_ranges_and_a_wrong_home():
+    """lookahead 0.03–0.2 s and gain 100–2000 (ur_rtde's servoJ documentation), edges included; a missing
+    period stops the check; fewer than two rows; a first row away from home_rad by more than 1e-6 rad."""
+    rows = [[0.0] * 6, [0.0] * 6]
+    times = [0.0, 0.002]
+    ok = {"period_s": 0.002, "lookahead_s": 0.03, "gain": 2000.0}
+    assert ur_replay.check_stream(ok, times, rows) == []
+    assert ur_replay.check_stream({**ok, "lookahead_s": 0.2, "gain": 100.0}, times, rows) == []
+    assert ur_replay.check_stream({**ok, "lookahead_s": 0.21, "gain": 99.0}, times, rows) == [
+        "lookahead 0.21 s outside ur_rtde's range (0.03, 0.2)", "gain 99.0 outside ur_rtde's range (100.0, 2000.0)"]
+    assert ur_replay.check_stream({**ok, "lookahead_s": 0.029}, times, rows) == [
+        "lookahead 0.029 s outside ur_rtde's range (0.03, 0.2)"]
+    assert ur_replay.check_stream({"lookahead_s": 0.05}, times, rows) == ["header: period_s missing or not positive"]
+    assert ur_replay.check_stream(ok, times[:1], rows[:1]) == ["the stream has fewer than 2 rows"]
+    assert ur_replay.check_stream({**ok, "home_rad": [0.0] * 5 + [2e-6]}, times, rows) == [
+        "the first row is not the home pose"]
+    assert ur_replay.check_stream({**ok, "home_rad": [0.0] * 5 + [0.9e-6]}, times, rows) == []
