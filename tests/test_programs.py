@@ -953,3 +953,39 @@ def test_ur_replay_check_names_settings_outside_ur_rtde_ranges_and_a_wrong_home(
     assert ur_replay.check_stream({**ok, "home_rad": [0.0] * 5 + [2e-6]}, times, rows) == [
         "the first row is not the home pose"]
     assert ur_replay.check_stream({**ok, "home_rad": [0.0] * 5 + [0.9e-6]}, times, rows) == []
+
+
+def test_tracking_model_is_read_from_each_form_of_a_reports_rig_section():
+    """report.json's rig section states the tracking model as rig.tracking {delay_s, natural_frequency_hz,
+    damping}, as rig.model {delay, natural_frequency, damping} or flat on rig; the first complete block wins; an
+    incomplete or unreadable one gives None (an ideal rig), so does a section that is not a table."""
+    from pipeline.programs.rundir import tracking_model
+
+    tracking = {"delay_s": 0.006, "natural_frequency_hz": [12.0] * 6, "damping": [0.7] * 6}
+    model = tracking_model({"tracking": tracking})
+    assert (model.delay, model.natural_frequency, model.damping) == (0.006, (12.0,) * 6, (0.7,) * 6)
+    older = tracking_model({"model": {"delay": 0.01, "natural_frequency": [9.0] * 6, "damping": [0.5] * 6}})
+    assert (older.delay, older.natural_frequency[0], older.damping[0]) == (0.01, 9.0, 0.5)
+    flat = tracking_model({"delay_s": 0.02, "natural_frequency_hz": [8.0] * 6, "damping": [0.6] * 6})
+    assert (flat.delay, flat.natural_frequency[0]) == (0.02, 8.0)
+    both = tracking_model({"tracking": {"delay_s": 0.001}, "model": {**tracking, "delay_s": 0.003}})
+    assert both.delay == 0.003  # the incomplete tracking block is passed over
+    assert tracking_model({"tracking": {**tracking, "damping": ["x"] * 6}}) is None
+    for section in (None, [], "rig", {"tracking": "x"}, {}):
+        assert tracking_model(section) is None
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"t": np.zeros(1), "command": np.zeros((1, 6))}, "joints.csv needs at least 2 rows"),
+    ({"command": np.zeros((3, 5))}, r"expected 6 joint columns on 3 rows, got shape \(3, 5\)"),
+    ({"predicted_imu": np.zeros((3, 3))}, r"predicted_imu must have shape \(3, 6\), got \(3, 3\)"),
+    ({"reference_imu": np.zeros((2, 6))}, r"reference_imu must have shape \(3, 6\)"),
+    ({"speed": np.zeros((3, 1))}, r"speed must have shape \(3,\), got \(3, 1\)"),
+    ({"period": 0.0}, "controller period 0.0 s must be positive"),
+    ({"period": float("nan")}, "controller period nan s must be positive"),
+])
+def test_run_data_of_mismatched_shapes_is_refused_naming_the_table(changes, message):
+    arrays = {"robot": "smart_six", "t": np.arange(3) * PERIOD, "period": PERIOD, "command": np.zeros((3, 6)),
+              "source": "q"}
+    with pytest.raises(WorkbenchError, match=message):
+        RunData(**{**arrays, **changes})
