@@ -387,3 +387,75 @@ def test_identify_recovers_the_twins_reversal_errors_within_the_stated_tolerance
     assert np.all((ratio > 1 / 2.5) & (ratio < 2.5)), ratio
     block = rig_block(result)["rig"]
     assert len(block["reversal_error"]) == 6 and len(block["reversal_frequency"]) == 6
+
+
+def test_model_free_latency_finds_a_known_whole_sample_delay_and_the_parabola_vertex():
+    """A band-limited command delayed by exactly 7 samples of 2 ms (zeros before, rest at both ends): the
+    band-passed cross-correlation peaks at 14 ms (to a tenth of a sample), σ a quarter period; a joint that never
+    moves is nan. The sub-sample step is the vertex of the parabola through the peak and its neighbours, at most
+    half a sample and never outside [0, max_lag] (before: a peak at the window's edge returned the vertex beyond
+    it, 60 ms for a 20 ms window, or a negative lag)."""
+    from pipeline.rig.fit_quality import _peak_lag, measured_latency
+
+    period, delay = 0.002, 7
+    t = np.arange(10_000) * period
+    envelope = np.sin(np.pi * t / t[-1]) ** 2  # starts and ends at rest
+    command = np.zeros((t.size, 2))
+    command[:, 0] = envelope * (np.sin(2 * np.pi * 0.5 * t) + 0.5 * np.sin(2 * np.pi * 1.3 * t + 1.0))
+    measured = np.zeros_like(command)
+    measured[delay:, 0] = command[:-delay, 0]
+    latency, sigma = measured_latency(command, measured, period)
+    assert latency[0] == pytest.approx(delay * period, abs=0.1 * period)
+    assert sigma[0] == 0.25 * period and np.isnan(latency[1]) and np.isnan(sigma[1])
+    lags = np.arange(-5, 20)
+    assert _peak_lag(-((lags - 6.3) ** 2), lags, period, 1.0) == pytest.approx(6.3 * period)
+    assert _peak_lag(-((lags - 30.0) ** 2), lags, period, 0.02) == pytest.approx(0.02)  # within max_lag
+    assert _peak_lag(-((lags - 12.0) ** 2), lags, period, 1.0) == pytest.approx(12 * period)
+    assert _peak_lag(-((lags + 3.0) ** 2), lags, period, 1.0) == 0.0  # never a negative lag
+
+
+def test_latency_sigma_and_combined_uncertainty_by_hand():
+    """With orthogonal Jacobian columns (norms a, b, c) the covariance is diag(s²/a², s²/b², s²/c²); the residual
+    (+r, −r, …) has ρ₁ = −1, so no inflation; σ² of τ + 2ζ/(2πf) = σ_τ² + (2ζ/(2πf²))²σ_f² + (2/(2πf))²σ_ζ².
+    The combined uncertainty is 2·√(σ_fit² + σ_meas² + gap²), without the measured terms where none exists; an AR(1)
+    residual of coefficient φ inflates by about (1 + φ)/(1 − φ), a constant one by 1."""
+    from pipeline.rig.fit_quality import combine, correlation_inflation, statistical_latency_sigma
+
+    samples = 400
+    jacobian = np.zeros((samples, 3))
+    jacobian[0::3, 0], jacobian[1::3, 1], jacobian[2::3, 2] = 2.0, 3.0, 0.5
+    residual = 0.01 * np.where(np.arange(samples) % 2 == 0, 1.0, -1.0)
+    x = np.array([0.005, 10.0, 0.7])
+    s2 = samples * 1e-4 / (samples - 3)
+    norms2 = np.array([4.0 * 134, 9.0 * 133, 0.25 * 133])  # rows 0, 3, … (134), 1, 4, … (133), 2, 5, … (133)
+    grad = np.array([1.0, -2 * 0.7 / (2 * np.pi * 100.0), 2 / (2 * np.pi * 10.0)])
+    expected = np.sqrt(np.sum(grad**2 * s2 / norms2))
+    sigma = statistical_latency_sigma(jacobian, residual, 1, samples, x)
+    assert sigma[0] == pytest.approx(expected, rel=1e-9)
+    assert correlation_inflation(residual) == 1.0 and correlation_inflation(np.full(50, 3.0)) == 1.0
+    rng = np.random.default_rng(4)
+    ar = np.zeros(200_000)
+    noise = rng.standard_normal(ar.size)
+    for k in range(1, ar.size):
+        ar[k] = 0.8 * ar[k - 1] + noise[k]
+    assert correlation_inflation(ar) == pytest.approx(9.0, rel=0.1)
+    result = combine(np.array([0.010, 0.020]), np.array([0.001, 0.002]), np.array([0.013, np.nan]),
+                     np.array([0.0005, np.nan]))
+    np.testing.assert_allclose(result.uncertainty, [2 * np.sqrt(1e-6 + 0.25e-6 + 9e-6), 2 * 0.002])
+
+
+def test_verdict_basis_describes_the_model_and_the_measured_log():
+    from pipeline.rig.basis import MODEL_BLIND_SPOTS, describe_model, measured_basis, predicted_basis
+
+    rig = {"model": "robot_default:ur10", "tracking": {"delay_s": 0.019, "natural_frequency_hz": [15.0, 15.0, 12.5],
+                                                       "damping": [0.7, 0.7, 0.65]}}
+    assert describe_model(rig) == "robot_default:ur10: 19.0 ms + 15/15/12.5 Hz, ζ 0.65/0.7"
+    assert describe_model(None) == "ideal rig" and describe_model({"model": "twin"}) == "twin"
+    basis = predicted_basis(rig)
+    assert basis["basis"] == "predicted" and basis["text"].startswith("predicted (model robot_default:ur10: 19.0 ms")
+    assert basis["model_blind_spots"] == list(MODEL_BLIND_SPOTS)
+    measured = measured_basis("log.csv", "csv", 2, -0.0015, True)
+    assert measured["text"] == ("measured (meas_* = the virtual IMU of the joints the arm gave in log.csv [csv], "
+                                "iteration 2, log offset -1.50 ms estimated by cross-correlation)")
+    assert measured_basis("l", "ur", 1, 0.002, False)["text"].endswith("log offset +2.00 ms given)")
+    assert measured["not_seen_by_encoders"] == [MODEL_BLIND_SPOTS[2]]

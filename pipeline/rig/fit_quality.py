@@ -40,15 +40,16 @@ class LatencyEstimate:
 
 
 def _peak_lag(correlation: np.ndarray, lags: np.ndarray, period: float, max_lag: float) -> float:
-    """Lag (s) of the correlation peak in [0, max_lag], parabolic sub-sample refinement."""
+    """Lag (s) of the correlation peak in [0, max_lag], parabolic sub-sample refinement (at most half a sample,
+    and kept in [0, max_lag]: at the window's edge the parabola's vertex may lie outside it)."""
     usable = np.flatnonzero((lags >= 0) & (lags * period <= max_lag))
     k = int(usable[np.argmax(correlation[usable])])
     if k == 0 or k == lags.size - 1:
         return float(lags[k] * period)
     y0, y1, y2 = correlation[k - 1 : k + 2]
     curvature = y0 - 2.0 * y1 + y2
-    shift = 0.5 * (y0 - y2) / curvature if curvature < 0.0 else 0.0
-    return float((lags[k] + shift) * period)
+    shift = float(np.clip(0.5 * (y0 - y2) / curvature, -0.5, 0.5)) if curvature < 0.0 else 0.0
+    return float(np.clip((lags[k] + shift) * period, 0.0, max_lag))
 
 
 def measured_latency(command: np.ndarray, measured: np.ndarray, period: float,
