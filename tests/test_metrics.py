@@ -289,3 +289,21 @@ def test_verdict_refuses_non_finite_metrics_and_a_run_with_nothing_to_judge():
     faint_result = verdict("accel", faint, _joints(), Thresholds(), MetricsParams())
     assert any(f.startswith("none of the judged channels (fx, fy) holds enough energy") for f in faint_result.failures)
     assert verdict("accel", channels, _joints(), Thresholds(), MetricsParams()).passed
+
+
+def test_segment_note_by_hand_and_a_joint_near_its_position_limit_fails():
+    """30 s at 100 Hz with 2 s trimmed each end: 26 s judged, so a Welch segment is at most 2·2600 // 8 = 650
+    samples (7 half-overlapping segments), 6.5 s instead of 10 s: the note says so with 1/6.5 = 0.15 Hz; at 120 s
+    nothing is shortened. A joint 0.01 rad (0.6°) from its limit fails against the 0.05 rad (2.9°) minimum."""
+    from pipeline.evaluation.metrics import segment_note
+
+    assert segment_note(3000, 100.0, MetricsParams()) == (
+        "metrics.segment 10 s shortened to 6.5 s: the judged run holds 26 s and coherence needs 7 averaged "
+        "segments (frequency resolution 0.15 Hz)")
+    assert segment_note(12_000, 100.0, MetricsParams()) is None
+    result = verdict("gyro", _perfect_channels(), _joints(margin=(0.5, 0.01, 0.5, 0.5, 0.5, 0.5)), Thresholds(),
+                     MetricsParams())
+    assert not result.passed and len(result.failures) == 1
+    assert result.failures[0].startswith("joint 2 (joint_2) comes within 0.6° of its position limit")
+    assert result.failures[0].endswith("(minimum 2.9°)")
+    assert verdict("gyro", _perfect_channels(), _joints(margin=(0.05,) * 6), Thresholds(), MetricsParams()).passed
