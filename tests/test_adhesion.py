@@ -149,3 +149,33 @@ def test_tachometer_counts_are_quantised_late_wheel_angle() -> None:
     assert counts[0] == 0
     assert counts[1] == math.floor(10 * 0.998 * 100 / (2 * math.pi)) - math.floor(-10 * 0.002 * 100 / (2 * math.pi))
     assert counts.dtype.kind == "i"
+
+
+def test_odometry_truth_summary_and_columns_by_hand() -> None:
+    """report.json's odometry truth from hand-made streams: distance at the end, top speed, the slip ratio
+    (ω·D/2 − v)/max(v, 1) per axle over the samples moving above 1 m/s only, seconds per phase (count × dt), and
+    odometry.csv's header in its column order."""
+    t = np.arange(11) * 0.1  # dt = 0.1 s
+    speed = np.array([0.0, 0.5, 2.0, 4.0, 4.0, 4.0, 4.0, 4.0, 3.0, 2.0, 0.5])
+    diameters = np.array([0.9, 0.9, 0.8, 0.8])
+    circumferential = np.tile(speed[:, None], (1, 4))
+    circumferential[3, 0] = 2.0  # axle 1 slides at 4 m/s: slip (2 − 4)/4 = −0.5
+    circumferential[6, 2] = 5.0  # axle 3 spins: (5 − 4)/4 = +0.25
+    circumferential[1, 1] = 3.0  # at 0.5 m/s (not moving): not counted
+    wheel = circumferential / (0.5 * diameters)
+    phase = np.array([0, 0, 0, 1, 0, 0, 2, 2, 0, 0, 0])
+    truth = ad.OdometryTruth(t, speed, np.cumsum(speed) * 0.1, wheel, np.zeros((11, 4), int), np.zeros(11, int),
+                             phase, diameters, diameters * 1.01, ad.Tachometer(pulses_per_rev=64, latency=0.004),
+                             True, "hand")
+    summary = truth.summary()
+    assert summary["distance_m"] == pytest.approx(2.8) and summary["max_speed_m_s"] == 4.0
+    assert summary["slip_ratio_min"] == [-0.5, 0.0, 0.0, 0.0] and summary["slip_ratio_max"] == [0.0, 0.0, 0.25, 0.0]
+    assert summary["phase_seconds"] == {"normal": pytest.approx(0.8), "slide": pytest.approx(0.1),
+                                        "spin": pytest.approx(0.2)}
+    assert summary["tachometer"] == {"pulses_per_rev": 64, "latency_s": 0.004}
+    assert summary["calibrated_diameters_m"] == pytest.approx([0.909, 0.909, 0.808, 0.808])
+    assert (summary["adhesion_driven"], summary["source"], summary["file"]) == (True, "hand", "odometry.csv")
+    header, columns = truth.columns()
+    assert header == ["t", "speed", "distance", "omega_1", "omega_2", "omega_3", "omega_4", "pulses_1", "pulses_2",
+                      "pulses_3", "pulses_4", "adhesion", "phase"]
+    assert columns[0] is t and columns[-1] is phase
