@@ -989,3 +989,61 @@ def test_run_data_of_mismatched_shapes_is_refused_naming_the_table(changes, mess
               "source": "q"}
     with pytest.raises(WorkbenchError, match=message):
         RunData(**{**arrays, **changes})
+
+
+def _header_lines(**changes) -> list[str]:
+    fields = {"robot": "ur10", "period_s": 0.008, "sign": [1, 1, 1, 1, 1, 1], "offset_deg": [0, -90, 0, -90, 0, 0],
+              "home_deg": [0, -90, 90, -90, -90, 0], "decimals": 9, **changes}
+    return ["\ufeff# washout-workbench program", "# a note: without the key syntax", *(
+        f"# {key}: {json.dumps(value)}" for key, value in fields.items() if value is not None)]
+
+
+def test_program_header_is_read_with_its_title_and_notes_skipped_and_its_edges_inclusive():
+    """``# key: value`` lines are JSON; a title line and a key with a space are not fields; a BOM is dropped; the
+    ranges' edges are accepted (period 0.1 ms and 1 s, 17 decimals, angles of ±3600°)."""
+    from pipeline.programs.header import parse_header
+
+    fields = parse_header(_header_lines(), "p.csv")
+    assert fields["robot"] == "ur10" and fields["period_s"] == 0.008 and fields["decimals"] == 9
+    assert fields["sign"] == [1.0] * 6 and fields["offset_deg"] == [0.0, -90.0, 0.0, -90.0, 0.0, 0.0]
+    assert "a note" not in fields and "washout-workbench program" not in fields
+    for edge in ({"period_s": 1e-4}, {"period_s": 1.0}, {"decimals": 17}, {"decimals": 0},
+                 {"home_deg": [3600, -3600, 0, 0, 0, 0]}, {"sign": [-1, 1, -1, 1, -1, 1]}):
+        parse_header(_header_lines(**edge), "p.csv")
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"robot": None}, "header has no 'robot'; is this a program exported by the workbench?"),
+    ({"sign": None}, "header has no 'sign'"),
+    ({"robot": 5}, "header field 'robot' is '5', not a robot name"),
+    ({"period_s": 2.0}, r"header field 'period_s' is '2.0', outside 0.0001 … 1;"),
+    ({"period_s": 5e-5}, "header field 'period_s' is '5e-05', outside"),
+    ({"decimals": 18}, "header field 'decimals' is '18', outside 0 … 17"),
+    ({"decimals": 2.5}, "header field 'decimals' is '2.5', not a whole number"),
+    ({"sign": [1, 1, 1, 1, 1, 0.5]}, "header field 'sign' must hold six values of \\+1 or -1"),
+    ({"sign": [1, 1, 1]}, "header field 'sign' must be a list of 6 numbers"),
+    ({"offset_deg": [0, 0, 0, 0, 0, 3600.5]}, r"header field 'offset_deg\[5\]' is '3600.5', outside -3600 … 3600"),
+    ({"home_rad": [0, 0, 0, 0, 0, "x"]}, r"header field 'home_rad\[5\]' is 'x', not a number"),
+])
+def test_program_header_refuses_each_bad_field_naming_it(changes, message):
+    from pipeline.errors import InputError
+    from pipeline.programs.header import parse_header
+
+    with pytest.raises(InputError, match=f"^p.csv: {message}"):
+        parse_header(_header_lines(**changes), "p.csv")
+
+
+def test_program_header_refuses_non_finite_unreadable_and_too_deep_values():
+    from pipeline.errors import InputError
+    from pipeline.limits import MAX_JSON_DEPTH
+    from pipeline.programs.header import parse_header
+
+    lines = _header_lines()
+    with pytest.raises(InputError, match=r"header field 'period_s' is NaN is not a finite number \('NaN'\)"):
+        parse_header([*lines, "# period_s: NaN"], "p.csv")
+    with pytest.raises(InputError, match=r"header field 'robot' is not readable \('\{ur10'\); re-export"):
+        parse_header([*lines, "# robot: {ur10"], "p.csv")
+    deep = "[" * (MAX_JSON_DEPTH + 1) + "]" * (MAX_JSON_DEPTH + 1)
+    with pytest.raises(InputError, match="header field 'phases' is longer or deeper than a program header holds"):
+        parse_header([*lines, f"# phases: {deep}"], "p.csv")
+    parse_header([*lines, "# phases: " + "[" * MAX_JSON_DEPTH + "]" * MAX_JSON_DEPTH], "p.csv")
