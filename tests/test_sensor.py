@@ -809,3 +809,35 @@ def test_prediction_is_low_passed_only_when_sampled_faster_and_interpolated_line
     ramp = np.column_stack([t * k for k in range(1, 7)])
     np.testing.assert_allclose(prediction_at(t, ramp, np.array([-1.0, 0.0031, 5.0, 20.0])),
                                np.outer([0.0, 0.0031, 5.0, t[-1]], np.arange(1, 7)), atol=1e-12)
+
+
+def test_datasheet_files_read_or_refused_in_one_line_and_the_preset_model_carries_its_figures(tmp_path):
+    """A user datasheet JSON (BOM allowed) is read; a missing file, invalid JSON (line and column named) and a
+    file that is not text each get their own one-line refusal; presets are case-insensitive; the model of a preset
+    copies its noise density, bias instability and range, with an LSB of full scale / 2¹⁵ for the 16-bit
+    ASM330LHH only, and nothing else (bias, scale, mounting zero)."""
+    sheet = tmp_path / "mine.json"
+    sheet.write_text('\ufeff{"name": "mine", "gyro": {"noise_density": 1e-4}}', encoding="utf-8")
+    assert load_datasheet(sheet).gyro.noise_density == 1e-4
+    assert load_datasheet("MTI-G-710") is PRESETS["mti-g-710"]
+    with pytest.raises(InputError, match="datasheet file not found"):
+        load_datasheet(tmp_path / "none.json")
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"name": "x",\n "gyro": }')
+    with pytest.raises(InputError, match=r"not valid JSON \(line 2, column 10: "):
+        load_datasheet(broken)
+    binary = tmp_path / "binary.json"
+    binary.write_bytes(b"\xff\xfe\x00\x81")
+    with pytest.raises(InputError, match=r"cannot be read \(UnicodeDecodeError\); is it a JSON text file"):
+        load_datasheet(binary)
+    for name in ("mti-g-710", "asm330lhh"):
+        sheet = PRESETS[name]
+        model = sensor_model_preset(name, seed=4, output_rate=200.0)
+        assert (model.enabled, model.seed, model.output_rate) == (True, 4, 200.0)
+        for sensor in ("accel", "gyro"):
+            spec, triad = getattr(sheet, sensor), getattr(model, sensor)
+            assert triad.noise_density == (spec.noise_density or 0.0)
+            assert triad.bias_instability == (spec.bias_instability or 0.0) and triad.range == spec.range
+            assert triad.lsb == (spec.range / 2**15 if name == "asm330lhh" else 0.0)
+            assert triad.bias == (0.0, 0.0, 0.0) and triad.scale_factor == (0.0, 0.0, 0.0)
+        assert model.mount_rpy == (0.0, 0.0, 0.0)
