@@ -841,3 +841,38 @@ def test_datasheet_files_read_or_refused_in_one_line_and_the_preset_model_carrie
             assert triad.lsb == (spec.range / 2**15 if name == "asm330lhh" else 0.0)
             assert triad.bias == (0.0, 0.0, 0.0) and triad.scale_factor == (0.0, 0.0, 0.0)
         assert model.mount_rpy == (0.0, 0.0, 0.0)
+
+
+def test_identifiability_gate_by_hand():
+    """An estimate is identified when its 1σ error is ≤ 20 % of max(|value|, datasheet figure) or below the floor
+    (1e-3 m/s² for an accelerometer bias, 1e-3 for A's terms); an infinite error never is. The report replaces
+    what is not identified by "not identifiable" and keeps the masks."""
+    from pipeline.sensor.analysis import NOT_IDENTIFIABLE, gated_errors_dict, identifiability
+    from pipeline.sensor.datasheets import Datasheet, TriadSpec
+    from pipeline.sensor.estimation import BANDS_HZ, TriadErrors
+
+    matrix = np.eye(3) + np.array([[0.02, 0.01, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    matrix_stderr = np.array([[0.004, 0.0021, 0.0009], [0.0011, np.inf, 0.0], [0.0, 0.0, 0.0]])
+    triad = TriadErrors("accel", np.array([0.05, 0.001, 0.0]), np.array([0.01, 0.0011, np.inf]), matrix,
+                        matrix_stderr, np.zeros(3), np.zeros((len(BANDS_HZ), 3)), np.zeros(3), np.zeros(0),
+                        np.zeros((0, 3)), np.zeros(3))
+    masks = identifiability(triad)
+    # bias: 0.01 ≤ 0.2·0.05; 0.0011 > max(0.2·0.001, 1e-3); inf
+    assert masks["bias"].tolist() == [True, False, False]
+    # A: 0.004 ≤ 0.2·0.02; 0.0021 > max(0.2·0.01, 1e-3) = 0.002; 0.0009 ≤ floor; 0.0011 > floor; inf
+    expected = [[True, False, True], [False, False, True], [True, True, True]]
+    assert masks["matrix"].tolist() == expected
+    assert masks["scale_factor_error"].tolist() == [True, False, True]
+    assert masks["cross_axis_rad"].tolist() == [[True, False, True], [False, True, True], [True, True, True]]
+    sheet = Datasheet(name="s", accel=TriadSpec(bias=0.01, cross_axis=0.011))  # the datasheet sets the size
+    with_sheet = identifiability(triad, sheet)
+    assert with_sheet["bias"].tolist() == [True, True, False]  # 0.0011 ≤ 0.2·0.01
+    assert with_sheet["matrix"][0, 1] and with_sheet["matrix"][1, 0]  # 0.0021, 0.0011 ≤ 0.2·0.011
+    assert not with_sheet["matrix"][1, 1]  # an infinite error stays unidentified
+    report = gated_errors_dict(triad)
+    assert report["bias"] == [0.05, NOT_IDENTIFIABLE, NOT_IDENTIFIABLE]
+    assert report["scale_factor_error"][1] == NOT_IDENTIFIABLE
+    assert report["scale_factor_error"][0] == pytest.approx(0.02)
+    assert report["identifiable"]["bias"] == [True, False, False]
+    assert "1σ standard error ≤ 20 %" in report["identifiability_test"] and "0.001 m/s²" in report[
+        "identifiability_test"]
