@@ -308,3 +308,29 @@ def test_cli_writes_the_joint_log_identify_reads_and_the_imu_sensor_test_reads(t
     sidecar = json.loads((tmp_path / "measured.twin.json").read_text(encoding="utf-8"))
     assert "SIMULATED" in sidecar["notice"] and sidecar["params"]["variant"] == "harder"
     assert main(["twin", "--program", str(program), "--robot", "ur10", "--out", str(out), "--imu-out", str(out)]) == 2
+
+
+def test_a_run_played_on_the_twin_takes_its_sensor_mount_and_payload_and_refuses_another_robot(tmp_path) -> None:
+    """params_for_run: the twin of the run's robot with the report's sensor mount (None when report.json lacks it
+    or is unreadable) and the run's payload; a --robot other than the run's is refused in one line."""
+    from pipeline.programs.rundir import RunData
+    from pipeline.rig.twin.run import params_for_run, sensor_mount
+
+    assert sensor_mount(tmp_path) == (None, None)  # no report.json
+    (tmp_path / "report.json").write_text("{not json")
+    assert sensor_mount(tmp_path) == (None, None)
+    (tmp_path / "report.json").write_text(json.dumps({"robot": {"sensor_mount_xyz": [0, 0, 0.05],
+                                                                 "sensor_mount_rpy": [0.1, 0, 0]}}))
+    assert sensor_mount(tmp_path) == ((0.0, 0.0, 0.05), (0.1, 0.0, 0.0))
+    t = np.arange(3) * 0.002
+    payload = PayloadParams(mass=1.5)
+    run = RunData(robot="ur10", t=t, period=0.002, command=np.zeros((3, 6)), source="cmd", payload=payload)
+    params = params_for_run(run, tmp_path)
+    nominal = twin_params("ur10")
+    assert params.sensor_mount_xyz == (0.0, 0.0, 0.05) and params.sensor_mount_rpy == (0.1, 0.0, 0.0)
+    assert params.payload == payload
+    assert dataclasses.replace(params, sensor_mount_xyz=None, sensor_mount_rpy=None, payload=None) == \
+        dataclasses.replace(nominal, sensor_mount_xyz=None, sensor_mount_rpy=None, payload=None)
+    assert params_for_run(dataclasses.replace(run, payload=None), tmp_path).payload == nominal.payload
+    with pytest.raises(InputError, match="twin --robot: the run .* was made for 'ur10', not 'ur5'; drop --robot"):
+        params_for_run(run, tmp_path, robot="ur5")
