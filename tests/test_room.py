@@ -134,3 +134,32 @@ def test_ik_accepts_a_pose_reached_to_the_acceptance_not_the_tolerance():
                     np.abs(pin.log3(start.rotation @ reached.rotation.T)).max())
         assert converged == (error < accept), (iterations, accept, error)
     assert converged  # 30 iterations reach 1e-4
+
+
+def test_room_report_margins_fit_and_words_by_hand() -> None:
+    """A hand-made report: margin = travel − needs per axis, fits only when no margin is negative and every
+    extreme pose is reached; the words show mm, '>' for an axis explored without a limit, the unreached poses with
+    the first time, and the acceleration estimate in %; to_dict rounds to 0.1 mm."""
+    from pipeline.kinematics.room import AXES, RoomReport
+
+    needs = dict.fromkeys(AXES, 0.1)
+    travel = {**dict.fromkeys(AXES, 0.25), "-z": 0.08}
+    limited = {**dict.fromkeys(AXES, "explored"), "-z": "joint 3 limit"}
+    report = RoomReport("ur10", (0.0, -1.5707963, 1.5707963, 0.0, 0.0, 0.0), (0.5, 0.1, 0.8), needs, travel, limited,
+                        poses_checked=12, poses_reached=11, first_unreached_t=3.25, worst_pose_joint_margin=0.2,
+                        min_pose_manipulability=0.03, manipulability=0.0512, acceleration_ratio=0.42)
+    assert report.margin["+x"] == pytest.approx(0.15) and report.margin["-z"] == pytest.approx(-0.02)
+    assert report.worst_margin == pytest.approx(-0.02) and not report.fits
+    lines = report.describe()
+    assert lines[0] == "neutral q = [0.0, -90.0, 90.0, 0.0, 0.0, 0.0]° (sensor at 0.500, 0.100, 0.800 m), " \
+                       "manipulability 0.0512"
+    assert lines[2] == "  +x      100   >250     +150  (explored to here)  [mm]"
+    assert lines[7] == "  -z      100     80      -20  joint 3 limit  [mm]"
+    assert lines[8] == "  1 of 12 extreme poses are out of reach (first at 3.25 s)"
+    assert "≈ 42 % of the limits" in lines[9] and "does NOT fit" in lines[10]
+    reached = dataclasses.replace(report, poses_reached=12, travel={**travel, "-z": 0.1})
+    assert reached.fits and reached.describe()[-1] == "  envelope fits the robot"
+    assert "the 12 extreme poses of the washout (displacement and tilt) are reachable: worst joint margin 11.5°, " \
+           "manipulability ≥ 0.03" in reached.describe()[8]
+    data = report.to_dict()
+    assert data["needs_mm"]["+x"] == 100.0 and data["margin_mm"]["-z"] == -20.0 and data["fits"] is False
