@@ -727,6 +727,19 @@ def test_fixed_point_text_equals_python_formatting() -> None:
     assert all("  " not in line and not line.startswith(" ") for line in lines)  # no padding
 
 
+@pytest.mark.parametrize(("values", "decimals", "digits"), [
+    ([0.0], 3, 1), ([0.4], 0, 1), ([9.9994], 3, 1), ([9.9996], 3, 2), ([-123.456], 2, 3), ([99999.5], 0, 6),
+    ([1e12, -3.0], 4, 13), ([], 5, 1),
+])
+def test_fixed_text_row_width_counts_the_integer_digits_of_the_rounded_largest_value(values, decimals, digits):
+    """The kernel writes into a buffer sized from each column's integer digits after rounding to its decimals (the
+    kernel has no bounds check, so the count must never be short): 9.9996 at 3 decimals rounds to 10.000, two
+    digits; 99999.5 at 0 decimals rounds to 100000 (ties to even), six; an empty column, one."""
+    from pipeline.programs.fixedtext import _integer_digits
+
+    assert _integer_digits(np.array(values), decimals) == digits
+
+
 def test_rig_tracking_model_gives_the_predicted_actual_over_the_whole_program() -> None:
     """With report.json's rig.tracking (branch rig's layout), the predicted joints lag the command: behind it
     while the approach accelerates, equal at rest."""
