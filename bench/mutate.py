@@ -8,7 +8,10 @@ For each package of ``bench/mutate.toml``: ``cosmic-ray init`` lists the mutants
 with ``--sample N``, all but a seeded random N of the rest) are marked skipped, a baseline run checks that the
 package's tests pass unmutated, ``cosmic-ray exec`` runs the mutants (``pytest -x`` on that package's test files,
 timeout per mutant), and the results go to ``<out>/report.json`` and ``<out>/report.md``: killed / run per
-package and every surviving mutant with its diff, for triage (equivalent, or a test to write).
+package and every surviving mutant with its diff, for triage (equivalent, or a test to write). Each test run goes
+through ``bench/mutant_run.py``, which sets aside numba's caches of the kernels that call into the mutated file
+(numba checks only a kernel's own file: without this a mutant in a kernel called from another file's kernel ran
+the unmutated code and survived).
 
     python bench/mutate.py                         # every mutant of every core package (hours on 2 cores)
     python bench/mutate.py --sample 12 --seed 22   # a seeded sample of 12 mutants per package
@@ -40,6 +43,9 @@ from cosmic_ray.mutating import mutate_code
 from cosmic_ray.plugins import get_operator
 from cosmic_ray.work_db import WorkDB, use_db
 from cosmic_ray.work_item import TestOutcome, WorkerOutcome, WorkResult
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mutant_run import source_hashes  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "bench" / "mutate.toml"
@@ -107,7 +113,9 @@ def _select(db: WorkDB, exclude: list[str], sample: int, seed: int, keep: tuple[
 
 def _run_package(name: str, spec: dict, settings: dict, args, tree: Path, out: Path, keep) -> dict:
     tests = " ".join(spec["tests"])
-    command = f"nice -n 10 {sys.executable} -m pytest -x -q -p no:cacheprovider {tests}"
+    # pytest through bench/mutant_run.py: numba's caches of the kernels that call into the mutated file are set aside
+    command = (f"nice -n 10 {sys.executable} {tree / 'bench' / 'mutant_run.py'} --pristine {out / 'pristine.json'} "
+               f"-- {tests}")
     config = out / f"{name}.toml"
     config.write_text(
         "[cosmic-ray]\n"
@@ -191,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     tree = out / "tree"
     _copy_tree(tree)
+    (out / "pristine.json").write_text(json.dumps(source_hashes(tree)))
     os.environ["PYTHONPATH"] = str(tree)
     results = []
     for name in names:
