@@ -727,6 +727,25 @@ def test_fixed_point_text_equals_python_formatting() -> None:
     assert all("  " not in line and not line.startswith(" ") for line in lines)  # no padding
 
 
+def test_fixed_text_of_a_table_at_its_widest_is_written_whole(monkeypatch) -> None:
+    """Every value negative with the most integer digits of its column, so each row is exactly as long as the
+    buffer allows per row (sign, digits, '.', decimals, separators, newline): the text is complete and exact,
+    row by row, in one chunk and across chunks."""
+    import io
+
+    from pipeline.programs import fixedtext
+
+    row = "-12.5,-3.25,-100.000\n"
+    table = np.tile([-12.5, -3.25, -100.0], (7, 1))
+    buffer = io.StringIO()
+    fixedtext.write_fixed(buffer, table, [1, 2, 3], ",")
+    assert buffer.getvalue() == row * 7
+    small = io.StringIO()
+    monkeypatch.setattr(fixedtext, "ROWS_PER_CHUNK", 3)  # 3 + 3 + 1 rows
+    fixedtext.write_fixed(small, table, [1, 2, 3], ",")
+    assert small.getvalue() == row * 7
+
+
 @pytest.mark.parametrize(("values", "decimals", "digits"), [
     ([0.0], 3, 1), ([0.4], 0, 1), ([9.9994], 3, 1), ([9.9996], 3, 2), ([-123.456], 2, 3), ([99999.5], 0, 6),
     ([1e12, -3.0], 4, 13), ([], 5, 1),
