@@ -1079,3 +1079,19 @@ def test_program_header_refuses_non_finite_unreadable_and_too_deep_values():
     with pytest.raises(InputError, match="header field 'phases' is longer or deeper than a program header holds"):
         parse_header([*lines, f"# phases: {deep}"], "p.csv")
     parse_header([*lines, "# phases: " + "[" * MAX_JSON_DEPTH + "]" * MAX_JSON_DEPTH], "p.csv")
+
+
+def test_checking_a_file_with_another_payload_mass_refuses_one_outside_0_to_100_kg(tmp_path: Path,
+                                                                                   smart_six_program) -> None:
+    """``check --payload-mass``: 0 and 100 kg are checked (the edges), NaN, −0.1 and 100.1 kg are refused in one
+    line naming the option; the checked payload is the one given."""
+    from pipeline.errors import InputError
+
+    run, _ = smart_six_program
+    path = tmp_path / "p.c4g"
+    export_program(run, "c4g", path, ProgramParams(fade=1.0, dwell=0.5))
+    for mass in (0.0, 100.0):
+        check_program_file(path, payload_mass=mass)
+    for mass in (float("nan"), -0.1, 100.1, float("inf")):
+        with pytest.raises(InputError, match=r"^--payload-mass: .* kg must lie in 0–100 kg$"):
+            check_program_file(path, payload_mass=mass)

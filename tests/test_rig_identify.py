@@ -459,3 +459,35 @@ def test_verdict_basis_describes_the_model_and_the_measured_log():
                                 "iteration 2, log offset -1.50 ms estimated by cross-correlation)")
     assert measured_basis("l", "ur", 1, 0.002, False)["text"].endswith("log offset +2.00 ms given)")
     assert measured["not_seen_by_encoders"] == [MODEL_BLIND_SPOTS[2]]
+
+
+@pytest.mark.parametrize(("changes", "field"), [
+    ({"period": 9e-5}, "period"), ({"period": 0.1001, "f_max": 2.0}, "period"),
+    ({"duration": 5.0}, "duration"), ({"fade": 0.0, "duration": 5.0}, "fade"),
+    ({"f_min": 0.0}, "f_min"), ({"f_min": 25.0}, "f_min"), ({"f_max": 125.0}, "f_max"),
+    ({"lines": 0}, "lines"), ({"lines": 1001}, "lines"), ({"corner": 0.0}, "corner"),
+    ({"max_amplitude": 0.0}, "max_amplitude"), ({"max_amplitude": 0.5237}, "max_amplitude"),
+    ({"reversal_segment": 3.99}, "reversal_segment"), ({"reversal_segment": 600.1}, "reversal_segment"),
+    ({"reversal_frequency": 0.009}, "reversal_frequency"), ({"reversal_frequency": 5.01}, "reversal_frequency"),
+    ({"position_fraction": 0.0}, "position_fraction"), ({"speed_fraction": 1.01}, "speed_fraction"),
+    ({"acceleration_fraction": -0.5}, "acceleration_fraction"),
+    ({"reversal_speed_fraction": 1.5}, "reversal_speed_fraction"),
+])
+def test_excitation_parameters_outside_their_ranges_are_refused_naming_the_field(changes, field):
+    from pipeline.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=rf"^excitation\.{field}: "):
+        ExcitationParams(**changes)
+
+
+def test_excitation_parameters_at_the_edges_of_their_ranges_are_accepted():
+    """The inclusive edges (period 0.1 ms and 100 ms, 1 and 1000 lines, 30°, reversal segment of exactly two
+    cycles and of 600 s, reversal frequency 0.01 and 5 Hz, fractions of 1) and the exclusive ones just inside."""
+    import math
+
+    for changes in ({"period": 1e-4}, {"period": 0.1, "f_max": 2.0}, {"lines": 1}, {"lines": 1000},
+                    {"duration": 5.01}, {"f_max": 124.9}, {"max_amplitude": math.radians(30.0)},
+                    {"reversal_segment": 4.0}, {"reversal_segment": 600.0}, {"reversal_frequency": 0.01},
+                    {"reversal_frequency": 5.0, "reversal_segment": 0.4}, {"position_fraction": 1.0},
+                    {"speed_fraction": 1.0}, {"acceleration_fraction": 1.0}, {"reversal_speed_fraction": 1.0}):
+        ExcitationParams(**changes)
