@@ -153,6 +153,29 @@ def test_a_log_above_the_byte_budget_is_refused_with_the_budget_stated(tmp_path,
         read_joint_log(path, "measured")
 
 
+@pytest.mark.parametrize(("rows", "message"), [
+    ("10.0,0.1\n10.002,0.1\n10.004,0.1\n50000010.0,0.1\n",
+     r"spans 5e\+07 s at its median period 0\.002 s, 2\.5e\+10 steps, above the memory budget of {budget}"),
+    ("10.0,0.1\n10.002,0.1\n10.002,0.1\n", r"time t must increase strictly \(row 4\)"),
+    ("10.0,0.1\n", "needs at least two rows"),
+    ("10.0,0.1\n10.002,101.0\n", r"line 3, column 'q_a': '101\.0' is not a finite joint angle"),
+    ("10.0,0.1\n2e12,0.1\n", r"line 3, column 't': '2000000000000\.0' is not a finite time"),
+])
+def test_a_joint_log_out_of_order_too_long_or_absurd_is_refused_with_its_numbers(tmp_path, rows, message):
+    """The span is t_end − t_start (10 s to 5·10⁷ s + 10 s: 5·10⁷ s, 2.5·10¹⁰ steps of 2 ms), the row of a time
+    that does not increase is its line in the file, the value that is not a joint angle or a time is named (as a
+    number: it was named 'np.float64(101.0)')."""
+    from pipeline.errors import InputError
+    from pipeline.limits import MAX_CONTROLLER_STEPS
+    from pipeline.rig.identify import read_joint_log
+
+    path = tmp_path / "log.csv"
+    path.write_text("t,q_a\n" + rows)
+    expected = message.replace("{budget}", f"{MAX_CONTROLLER_STEPS:,}")
+    with pytest.raises(InputError, match=rf"^--measured: log\.csv.*{expected}"):
+        read_joint_log(path, "measured")
+
+
 def test_excitation_lines_have_schroeder_phases_and_a_seeded_offset_per_joint():
     """The documented shape: per joint a multisine of ``lines`` lines, amplitudes flat below ``corner`` and falling
     as 1/f² above, Schroeder phases φ_k = −π k(k−1)/K, plus a seeded common offset that differs between joints.

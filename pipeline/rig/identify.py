@@ -126,7 +126,7 @@ def read_joint_log(path: str | Path, role: str) -> JointLog:
         name = header[([0, *wanted])[column]]
         what = "time (s)" if column == 0 else "joint angle (rad, |q| ≤ 100)"
         raise InputError(f"--{role}: {file.name}: line {row + 2}, column {name!r}: "
-                         f"{excerpt(repr(table[row, column]), 24)} is not a finite {what}; fix the row")
+                         f"{excerpt(repr(float(table[row, column])), 24)} is not a finite {what}; fix the row")
     if table.shape[0] < 2:
         raise InputError(f"--{role}: {file.name} needs at least two rows of finite numbers")
     if not np.all(np.isfinite(table)):
