@@ -408,3 +408,17 @@ def test_a_scenario_of_mismatched_shapes_is_refused_naming_the_field(field, valu
               "speed": np.zeros(3), "attitude": np.zeros((3, 3))}
     with pytest.raises(ValueError, match=message):
         scenarios.Scenario(name="x", **{**arrays, field: value})
+
+
+def test_piecewise_linear_value_slope_and_integral_inside_and_outside_its_knots_by_hand() -> None:
+    """y = 1 → 3 on [2, 4], then 3 → 3 on [4, 6]; constant outside: ∫₂ˣ y dx = (x − 2) + ½(x − 2)² on [2, 4] (4 at
+    x = 4), 4 + 3(x − 4) beyond, and 1·(x − 2) before the first knot (negative); the slope is 0 outside."""
+    from pipeline.scenario.track import PiecewiseLinear
+
+    curve = PiecewiseLinear(np.array([2.0, 4.0, 6.0]), np.array([1.0, 3.0, 3.0]))
+    x = np.array([-1.0, 2.0, 3.0, 4.0, 5.0, 8.0])
+    np.testing.assert_allclose(curve.value(x), [1.0, 1.0, 2.0, 3.0, 3.0, 3.0])
+    np.testing.assert_allclose(curve.slope(x), [0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(curve.integral(x), [-3.0, 0.0, 1.5, 4.0, 7.0, 16.0])
+    constant = PiecewiseLinear(np.array([5.0]), np.array([2.0]))  # one knot: a constant
+    np.testing.assert_allclose(constant.integral(np.array([4.0, 7.0])), [-2.0, 4.0])
