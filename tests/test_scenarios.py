@@ -422,3 +422,12 @@ def test_piecewise_linear_value_slope_and_integral_inside_and_outside_its_knots_
     np.testing.assert_allclose(curve.integral(x), [-3.0, 0.0, 1.5, 4.0, 7.0, 16.0])
     constant = PiecewiseLinear(np.array([5.0]), np.array([2.0]))  # one knot: a constant
     np.testing.assert_allclose(constant.integral(np.array([4.0, 7.0])), [-2.0, 4.0])
+
+
+def test_traction_states_when_it_reaches_199_5_km_h(traction: scenarios.Scenario) -> None:
+    """The info's time to reach 199.5 km/h is the first time the run's speed reaches 199.5/3.6 m/s, within one step
+    of the speed dynamics' grid (the output's speed is interpolated from it); the train gains well under 1 km/h a
+    second there, so a threshold 0.3 km/h off moves the time by more than a step."""
+    stated = traction.info["time_to_reach_199_5_km_h_s"]
+    first = traction.t[np.flatnonzero(traction.speed >= 199.5 / 3.6)[0]]
+    assert stated == pytest.approx(first, abs=scenarios.DYNAMICS_STEP)
