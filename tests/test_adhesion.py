@@ -117,6 +117,20 @@ def test_dry_gentle_braking_does_not_slide() -> None:
     assert np.all(np.diff(sim.speed) <= 1e-12)
 
 
+def test_a_brake_to_rest_eases_off_as_sqrt_of_deceleration_times_speed() -> None:
+    """Braking to rest at d = 0.5 m/s² on dry rail: the demand is −d·min(1, √(v/d)), so the train decelerates at d
+    (less the running resistance, ~0.01 m/s²) above v = d·1 s and at √(d·v) below it — a stop without a jerk at
+    standstill. Oracle: the speed's own finite-difference slope at given speeds, against √(d·v)."""
+    plan = ad.AdhesionPlan(phases=(("brake", 0.0, 0.0, 0.5),), default_level="dry", start_speed=3.0)
+    sim = ad.simulate(plan, 12.0)
+    slope = np.gradient(sim.speed, sim.t)
+    for speed, expected in ((2.0, 0.5), (1.0, 0.5), (0.3, math.sqrt(0.15)), (0.1, math.sqrt(0.05)),
+                            (0.02, math.sqrt(0.01))):
+        at = np.flatnonzero(sim.speed <= speed)[0]
+        assert -slope[at] == pytest.approx(expected, abs=0.02), speed
+    assert sim.speed[-1] == pytest.approx(0.0, abs=1e-9)
+
+
 def test_wsp_slide_depth_and_cycle_rate_inside_the_published_range() -> None:
     _, truth = scenario_and_truth("wsp-braking-leaves")
     stats = ad.slide_statistics(truth)
