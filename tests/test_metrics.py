@@ -307,3 +307,19 @@ def test_segment_note_by_hand_and_a_joint_near_its_position_limit_fails():
     assert result.failures[0].startswith("joint 2 (joint_2) comes within 0.6° of its position limit")
     assert result.failures[0].endswith("(minimum 2.9°)")
     assert verdict("gyro", _perfect_channels(), _joints(margin=(0.05,) * 6), Thresholds(), MetricsParams()).passed
+
+
+def test_a_trim_longer_than_half_the_run_is_shortened_to_leave_the_middle_half():
+    """metrics.trim cuts trim·rate samples at each end unless that leaves fewer than 8 (2·cut ≥ n − 8): then
+    cut = (n − 8)//4 at each end. 100 samples at 10 Hz: trim 4.6 s (46 each end, 2·46 ≥ 92) → 23; trim 4.5 s → 45
+    (90 < 92: 10 samples left); trim 0 → the whole run. The metrics of such a short run are then computed."""
+    from pipeline.evaluation.metrics import _trim_slice
+
+    assert _trim_slice(100, 10.0, 4.5) == slice(45, 55)
+    assert _trim_slice(100, 10.0, 4.6) == slice(23, 77)
+    assert _trim_slice(100, 10.0, 4.0) == slice(40, 60)
+    assert _trim_slice(100, 10.0, 0.0) == slice(0, 100)
+    assert _trim_slice(9, 10.0, 1.0) == slice(0, 9)  # (9 − 8)//4 = 0
+    reference = _broadband(4 * int(RATE), seed=2)  # 4 s at 500 Hz, default trim 2 s: cut (2000 − 8)//4 = 498
+    channels, _ = signal_metrics(reference, 0.5 * reference, RATE, MetricsParams())
+    assert all(np.isfinite(channels[name].nrmse) and channels[name].nrmse > 0.4 for name in CHANNELS)
