@@ -323,3 +323,16 @@ def test_a_trim_longer_than_half_the_run_is_shortened_to_leave_the_middle_half()
     reference = _broadband(4 * int(RATE), seed=2)  # 4 s at 500 Hz, default trim 2 s: cut (2000 − 8)//4 = 498
     channels, _ = signal_metrics(reference, 0.5 * reference, RATE, MetricsParams())
     assert all(np.isfinite(channels[name].nrmse) and channels[name].nrmse > 0.4 for name in CHANNELS)
+
+
+def test_a_band_without_a_single_spectral_bin_reports_zero_coherence_not_a_crash():
+    """Welch segments of 1 s give bins at whole hertz: a 0.2–0.3 Hz band holds none. The channel then reports
+    coherence 0 (mean and minimum), no band bins and no energetic coherence, and the bandwidth from the bins above
+    band_low_hz as usual."""
+    reference = _broadband(20 * int(RATE), seed=6)
+    params = MetricsParams(band_low_hz=0.2, band_hz=0.3, segment=1.0, trim=0.5)
+    channels, spectra = signal_metrics(reference, reference, RATE, params)
+    assert spectra.frequency[1] == pytest.approx(1.0)
+    for metric in channels.values():
+        assert (metric.mean_coherence, metric.min_coherence, metric.band_bins) == (0.0, 0.0, 0)
+        assert metric.energetic_coherence is None and metric.energetic_bins == 0

@@ -859,6 +859,7 @@ def test_identifiability_gate_by_hand():
     masks = identifiability(triad)
     # bias: 0.01 ≤ 0.2·0.05; 0.0011 > max(0.2·0.001, 1e-3); inf
     assert masks["bias"].tolist() == [True, False, False]
+    assert all(mask.dtype == bool for mask in masks.values())  # boolean masks (the report writes true/false)
     # A: 0.004 ≤ 0.2·0.02; 0.0021 > max(0.2·0.01, 1e-3) = 0.002; 0.0009 ≤ floor; 0.0011 > floor; inf
     expected = [[True, False, True], [False, False, True], [True, True, True]]
     assert masks["matrix"].tolist() == expected
