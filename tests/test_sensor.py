@@ -877,3 +877,46 @@ def test_identifiability_gate_by_hand():
     assert report["identifiable"]["bias"] == [True, False, False]
     assert "1σ standard error ≤ 20 %" in report["identifiability_test"] and "0.001 m/s²" in report[
         "identifiability_test"]
+
+
+def test_report_allan_plots_carry_the_datasheet_lines_by_their_closed_forms(round_trip, monkeypatch):
+    """The Allan plot of each sensor draws the datasheet's white-noise line N/√τ, bias-instability floor 0.664·B
+    and random-walk line K·√(τ/3) (IEEE Std 952 Annex C) over the curve's τ range; the series handed to the plot
+    are checked against those closed forms."""
+    from pipeline.sensor import report
+
+    plots = []
+    real = report._svg_plot
+    monkeypatch.setattr(report, "_svg_plot", lambda series, **kw: plots.append((series, kw)) or real(series, **kw))
+    report.report_html(round_trip)
+    allan = {kw["title"].split(":")[0]: series for series, kw in plots if "Allan" in kw["title"]}
+    assert set(allan) == {"accel", "gyro"}
+    for name, series in allan.items():
+        spec = getattr(round_trip.datasheet, name)
+        lines = {label: (tau, y) for tau, y, label, _ in series if label.startswith("datasheet")}
+        tau, white = lines["datasheet N/√τ"]
+        curve_tau = round_trip.allan[name][0].tau
+        assert tau[0] == pytest.approx(curve_tau[0]) and tau[-1] == pytest.approx(curve_tau[-1]) and tau.size == 30
+        np.testing.assert_allclose(white, spec.noise_density / np.sqrt(tau), rtol=1e-12)
+        if spec.bias_instability:
+            np.testing.assert_allclose(lines["datasheet 0.664·B"][1], 0.664 * spec.bias_instability, rtol=1e-12)
+        if spec.random_walk:
+            np.testing.assert_allclose(lines["datasheet K√(τ/3)"][1], spec.random_walk * np.sqrt(tau / 3), rtol=1e-12)
+        assert sum(label.startswith("datasheet") for *_, label, _ in series) == 1 + bool(spec.bias_instability) \
+            + bool(spec.random_walk)
+
+
+def test_window_correlation_cannot_match_a_rest_in_the_target():
+    """Normalised correlation of a segment along a target that rests (constant) for its first 400 samples and then
+    holds the segment at 500: the peak is there at 1 (Pearson), and over the rest the target's energy is floored
+    at 1 % of the segment's, so rounding noise over a zero variance cannot win (values stay ≤ 1)."""
+    from pipeline.sensor.alignment import _normalised_valid
+
+    rng = np.random.default_rng(8)
+    segment = np.column_stack([np.sin(np.linspace(0, 6 * np.pi, 200)) + 0.3 * rng.standard_normal(200),
+                               np.cos(np.linspace(0, 4 * np.pi, 200))])
+    target = np.vstack([np.full((400, 2), [3.0, -2.0]), rng.standard_normal((100, 2)), segment,
+                        rng.standard_normal((100, 2))])
+    values = _normalised_valid(target, segment)
+    assert int(np.argmax(values)) == 500 and values[500] == pytest.approx(1.0, abs=1e-9)
+    assert np.all(values <= 1.0 + 1e-9) and np.all(np.abs(values[:200]) < 1e-6)
