@@ -920,3 +920,25 @@ def test_window_correlation_cannot_match_a_rest_in_the_target():
     values = _normalised_valid(target, segment)
     assert int(np.argmax(values)) == 500 and values[500] == pytest.approx(1.0, abs=1e-9)
     assert np.all(values <= 1.0 + 1e-9) and np.all(np.abs(values[:200]) < 1e-6)
+
+
+def test_recording_budget_counts_samples_on_the_finer_of_its_grid_and_100_hz():
+    """span·max(rate, 100 Hz) samples against the budget, stated with that rate: a 50 Hz recording spanning 10⁸ s
+    is 10¹⁰ samples at 100 Hz, a 400 Hz one 4·10¹⁰ at 400 Hz; a span within the budget passes; a rate outside the
+    accepted range is refused naming it."""
+    from pipeline.limits import MAX_INPUT_SAMPLES
+    from pipeline.sensor.recording import RATE_RANGE_HZ, check_recording_budget
+
+    with pytest.raises(InputError, match=r"^rec: the recording spans 1e\+08 s, 1e\+10 samples at 100 Hz, above "):
+        check_recording_budget("rec", 1e8, 50.0)
+    with pytest.raises(InputError, match=r"^rec: the recording spans 1e\+08 s, 4e\+10 samples at 400 Hz, above "):
+        check_recording_budget("rec", 1e8, 400.0)
+    check_recording_budget("rec", MAX_INPUT_SAMPLES / 100.0, 50.0)  # exactly the budget
+    with pytest.raises(InputError, match="above the memory budget"):
+        check_recording_budget("rec", MAX_INPUT_SAMPLES / 100.0 + 1.0, 50.0)
+    low, high = RATE_RANGE_HZ
+    check_recording_budget("rec", 10.0, low)
+    check_recording_budget("rec", 10.0, high)
+    for rate in (0.99 * low, 1.01 * high, float("nan")):
+        with pytest.raises(InputError, match=r"^rec: the time stamps give a sample rate of .* Hz, outside "):
+            check_recording_budget("rec", 10.0, rate)
