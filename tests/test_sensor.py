@@ -743,6 +743,11 @@ def test_initial_rotation_from_gravity_at_rest_and_rate_vectors_is_exact_on_exac
     slow[:, 3:] *= 0.01 / np.abs(slow[:, 3:]).max()  # every rate below the 0.02 rad/s threshold
     no_rest = np.zeros(len(slow), bool)
     np.testing.assert_allclose(initial_rotation(slow, in_sensor_axes(slow), no_rest), truth, atol=1e-9)
+    # with a rest, only gravity there and the rate vectors count: forces while moving (here spoilt, as a lever arm
+    # or a bad prediction would) do not move the answer
+    spoilt = in_sensor_axes(x)
+    spoilt[~rest, :3] += np.random.default_rng(3).normal(0.0, 2.0, (np.count_nonzero(~rest), 3))
+    np.testing.assert_allclose(initial_rotation(x, spoilt, rest), truth, atol=1e-9)
 
 
 def _exact_sensor_errors():
