@@ -947,3 +947,20 @@ def test_recording_budget_counts_samples_on_the_finer_of_its_grid_and_100_hz():
     for rate in (0.99 * low, 1.01 * high, float("nan")):
         with pytest.raises(InputError, match=r"^rec: the time stamps give a sample rate of .* Hz, outside "):
             check_recording_budget("rec", 10.0, rate)
+
+
+def test_sample_time_fine_wraps_only_from_below_the_wrap_point():
+    """A backward SampleTimeFine step is a wrap of 2³² ticks or of one day (864·10⁶ ticks) only if the tick before it
+    lies below that wrap point and undoing the wrap gives a forward step of at most 10 s: 863 999 990 → 40 is a day
+    wrap (50 ticks), 2³² − 10 → 40 a 2³² wrap (50 ticks); 900 000 000 → 36 000 050 would also be 50 ticks after a
+    day wrap, but a clock that wraps daily never reads 900 000 000: refused with its line."""
+    from pipeline.sensor.recording import _unwrap_sample_time_fine
+
+    lines = np.array([7, 8])
+    np.testing.assert_array_equal(_unwrap_sample_time_fine(np.array([863_999_990.0, 40.0]), "f", lines), [0, 50])
+    np.testing.assert_array_equal(_unwrap_sample_time_fine(np.array([2.0**32 - 10, 40.0]), "f", lines), [0, 50])
+    with pytest.raises(InputError, match=r"^f: line 8, column 'SampleTimeFine': time goes back from 900000000 to "
+                                         r"36000050 ticks \(not a clock wrap\)"):
+        _unwrap_sample_time_fine(np.array([900_000_000.0, 36_000_050.0]), "f", lines)
+    with pytest.raises(InputError, match="time repeats from 5 to 5 ticks"):
+        _unwrap_sample_time_fine(np.array([5.0, 5.0]), "f", lines)
