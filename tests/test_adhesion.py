@@ -193,3 +193,23 @@ def test_odometry_truth_summary_and_columns_by_hand() -> None:
     assert header == ["t", "speed", "distance", "omega_1", "omega_2", "omega_3", "omega_4", "pulses_1", "pulses_2",
                       "pulses_3", "pulses_4", "adhesion", "phase"]
     assert columns[0] is t and columns[-1] is phase
+
+
+def test_slide_statistics_by_hand() -> None:
+    """Axle 1 slides to a slip ratio of −0.3 three times (1.0–1.2 s, 2.0–2.2 s, 3.5–3.7 s) at 10 m/s: depth 0.3,
+    three cycles, 0.9 s of slide; the cycle rate is (cycles − 1)/(last onset − first onset) = 2/2.5 s = 0.8 Hz (an
+    onset is the sample before the slip crosses half the depth). The other axles roll: no cycle, no rate."""
+    t = np.round(np.arange(50) * 0.1, 10)
+    speed = np.full(t.size, 10.0)
+    diameters = np.full(4, 0.9)
+    circumferential = np.tile(speed[:, None], (1, 4))
+    for start in (1.0, 2.0, 3.5):
+        inside = (t >= start - 1e-9) & (t <= start + 0.2 + 1e-9)
+        circumferential[inside, 0] = 7.0  # (7 − 10)/10 = −0.3
+    truth = ad.OdometryTruth(t, speed, np.cumsum(speed) * 0.1, circumferential / (0.5 * diameters),
+                             np.zeros((t.size, 4), int), np.zeros(t.size, int), np.zeros(t.size, int), diameters,
+                             diameters, ad.Tachometer(), True, "hand")
+    first, *others = ad.slide_statistics(truth)["axles"]
+    assert first == {"axle": 1, "max_slide_ratio": 0.3, "max_spin_ratio": 0.0, "slide_cycles": 3,
+                     "cycle_rate_hz": 0.8, "slide_seconds": 0.9}
+    assert all(axle["slide_cycles"] == 0 and axle["cycle_rate_hz"] is None for axle in others)
