@@ -129,6 +129,12 @@ def test_a_brake_to_rest_eases_off_as_sqrt_of_deceleration_times_speed() -> None
         at = np.flatnonzero(sim.speed <= speed)[0]
         assert -slope[at] == pytest.approx(expected, abs=0.02), speed
     assert sim.speed[-1] == pytest.approx(0.0, abs=1e-9)
+    # the distance is the integral of the speed (to 1e-6 m: the kernel integrates on its own finer steps)
+    from scipy.integrate import cumulative_trapezoid
+
+    travelled = cumulative_trapezoid(sim.speed, sim.t, initial=0.0)
+    np.testing.assert_allclose(sim.distance - sim.distance[0], travelled, rtol=1e-6, atol=1e-6)
+    assert travelled[-1] > 3.0**2 / (2 * 0.5)  # at least v₀²/2d: the eased stop only adds distance
 
 
 def test_wsp_slide_depth_and_cycle_rate_inside_the_published_range() -> None:
