@@ -4,6 +4,7 @@ braking law)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from pipeline.scenario.speed_kernel import BRAKE, CRUISE, speed_kernel
 from pipeline.scenario.vibration_kernel import evaluate_channel
@@ -100,3 +101,20 @@ def test_speed_kernel_without_a_plan_keeps_a_moving_train_cruising_and_a_stopped
             0.6, 24.0, 0.1, 0.2, 0.05, 2.0, 6.0, 0.0, 0.0,
         )
         np.testing.assert_array_equal(speeds, np.full(500, start_speed))
+
+
+def test_cruise_above_its_target_slows_at_the_capped_rate_then_holds_the_target() -> None:
+    """Cruise at 20 m/s from 25 m/s, flat track, no resistance: the demand 0.4·(target − v) is capped at −0.3 m/s²,
+    so after the jerk ramp the speed falls at 0.3 m/s² until within 0.75 m/s of the target, then approaches it
+    exponentially (rate 0.4 /s) and holds it."""
+    h, jerk_limit = 0.01, 0.8
+    flat = np.zeros(100_000)
+    grip = np.full(100_000, 9.81)
+    speeds = speed_kernel(
+        6000, h, 25.0, flat, grip, flat.size - 2, np.array([CRUISE]), np.array([20.0]), np.array([np.inf]),
+        np.array([0.7]), np.zeros(3), jerk_limit, 0.6, 24.0, 0.1, 0.2, 0.05, 2.0, 6.0, 0.0, 0.0,
+    )
+    ramp = int(np.ceil(0.3 / jerk_limit / h)) + 2
+    capped = (speeds > 20.0 + 0.75 + 0.1) & (np.arange(speeds.size) > ramp)
+    np.testing.assert_allclose(np.diff(speeds)[capped[:-1]] / h, -0.3, atol=1e-9)
+    assert speeds[-1] == pytest.approx(20.0, abs=1e-3)
