@@ -1095,3 +1095,23 @@ def test_checking_a_file_with_another_payload_mass_refuses_one_outside_0_to_100_
     for mass in (float("nan"), -0.1, 100.1, float("inf")):
         with pytest.raises(InputError, match=r"^--payload-mass: .* kg must lie in 0–100 kg$"):
             check_program_file(path, payload_mass=mass)
+
+
+def test_an_export_that_would_not_fit_on_disk_is_refused_before_any_work(tmp_path: Path, monkeypatch) -> None:
+    """The space an export needs is rows × bytes per row (ur: 110) plus a tenth and 64 MiB: 10⁶ rows need
+    1.1·1.1·10⁸ + 2²⁶ = 188 108 864 bytes; exactly that much free passes, one byte less is refused in one line; a
+    format without a size estimate is not checked."""
+    import shutil
+    from types import SimpleNamespace
+
+    from pipeline.errors import InputError
+    from pipeline.programs.export import check_disk_space
+
+    need = 188_108_864
+    monkeypatch.setattr(shutil, "disk_usage", lambda where: SimpleNamespace(free=need))
+    check_disk_space("ur", tmp_path / "p.csv", 1_000_000)
+    monkeypatch.setattr(shutil, "disk_usage", lambda where: SimpleNamespace(free=need - 1))
+    with pytest.raises(InputError, match=r"^--out: the ur export of 1,000,000 rows needs about 0\.2 GB, .* has 0\.2 GB "
+                                         r"free; free some space or write elsewhere$"):
+        check_disk_space("ur", tmp_path / "missing" / "deeper" / "p.csv", 1_000_000)
+    check_disk_space("ros2", tmp_path / "p.yaml", 10**9)
