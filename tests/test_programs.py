@@ -389,6 +389,7 @@ def test_ros2_goal_read_back_equals_program_and_is_yaml(tmp_path: Path) -> None:
     np.testing.assert_allclose(positions, program.q, atol=1e-12)
     times = np.array([p["time_from_start"]["sec"] + 1e-9 * p["time_from_start"]["nanosec"] for p in points])
     np.testing.assert_allclose(times, np.arange(program.n) * PERIOD, atol=1e-12)
+    assert goal["goal_time_tolerance"] == {"sec": 0, "nanosec": 500_000_000}  # 0.5 s, as sec + nanosec
     velocities = np.array([p["velocities"] for p in points])
     np.testing.assert_allclose(velocities[1:-1], (program.q[2:] - program.q[:-2]) / (2 * PERIOD), atol=1e-9)
     back = read_program(path)
