@@ -117,6 +117,26 @@ def test_dry_gentle_braking_does_not_slide() -> None:
     assert np.all(np.diff(sim.speed) <= 1e-12)
 
 
+def test_a_brake_to_rest_eases_off_as_sqrt_of_deceleration_times_speed() -> None:
+    """Braking to rest at d = 0.5 m/s² on dry rail: the demand is −d·min(1, √(v/d)), so the train decelerates at d
+    (less the running resistance, ~0.01 m/s²) above v = d·1 s and at √(d·v) below it — a stop without a jerk at
+    standstill. Oracle: the speed's own finite-difference slope at given speeds, against √(d·v)."""
+    plan = ad.AdhesionPlan(phases=(("brake", 0.0, 0.0, 0.5),), default_level="dry", start_speed=3.0)
+    sim = ad.simulate(plan, 12.0)
+    slope = np.gradient(sim.speed, sim.t)
+    for speed, expected in ((2.0, 0.5), (1.0, 0.5), (0.3, math.sqrt(0.15)), (0.1, math.sqrt(0.05)),
+                            (0.02, math.sqrt(0.01))):
+        at = np.flatnonzero(sim.speed <= speed)[0]
+        assert -slope[at] == pytest.approx(expected, abs=0.02), speed
+    assert sim.speed[-1] == pytest.approx(0.0, abs=1e-9)
+    # the distance is the integral of the speed (to 1e-6 m: the kernel integrates on its own finer steps)
+    from scipy.integrate import cumulative_trapezoid
+
+    travelled = cumulative_trapezoid(sim.speed, sim.t, initial=0.0)
+    np.testing.assert_allclose(sim.distance - sim.distance[0], travelled, rtol=1e-6, atol=1e-6)
+    assert travelled[-1] > 3.0**2 / (2 * 0.5)  # at least v₀²/2d: the eased stop only adds distance
+
+
 def test_wsp_slide_depth_and_cycle_rate_inside_the_published_range() -> None:
     _, truth = scenario_and_truth("wsp-braking-leaves")
     stats = ad.slide_statistics(truth)
@@ -149,3 +169,53 @@ def test_tachometer_counts_are_quantised_late_wheel_angle() -> None:
     assert counts[0] == 0
     assert counts[1] == math.floor(10 * 0.998 * 100 / (2 * math.pi)) - math.floor(-10 * 0.002 * 100 / (2 * math.pi))
     assert counts.dtype.kind == "i"
+
+
+def test_odometry_truth_summary_and_columns_by_hand() -> None:
+    """report.json's odometry truth from hand-made streams: distance at the end, top speed, the slip ratio
+    (ω·D/2 − v)/max(v, 1) per axle over the samples moving above 1 m/s only, seconds per phase (count × dt), and
+    odometry.csv's header in its column order."""
+    t = np.arange(11) * 0.1  # dt = 0.1 s
+    speed = np.array([0.0, 0.5, 2.0, 4.0, 4.0, 4.0, 4.0, 4.0, 3.0, 2.0, 0.5])
+    diameters = np.array([0.9, 0.9, 0.8, 0.8])
+    circumferential = np.tile(speed[:, None], (1, 4))
+    circumferential[3, 0] = 2.0  # axle 1 slides at 4 m/s: slip (2 − 4)/4 = −0.5
+    circumferential[6, 2] = 5.0  # axle 3 spins: (5 − 4)/4 = +0.25
+    circumferential[1, 1] = 3.0  # at 0.5 m/s (not moving): not counted
+    wheel = circumferential / (0.5 * diameters)
+    phase = np.array([0, 0, 0, 1, 0, 0, 2, 2, 0, 0, 0])
+    truth = ad.OdometryTruth(t, speed, np.cumsum(speed) * 0.1, wheel, np.zeros((11, 4), int), np.zeros(11, int),
+                             phase, diameters, diameters * 1.01, ad.Tachometer(pulses_per_rev=64, latency=0.004),
+                             True, "hand")
+    summary = truth.summary()
+    assert summary["distance_m"] == pytest.approx(2.8) and summary["max_speed_m_s"] == 4.0
+    assert summary["slip_ratio_min"] == [-0.5, 0.0, 0.0, 0.0] and summary["slip_ratio_max"] == [0.0, 0.0, 0.25, 0.0]
+    assert summary["phase_seconds"] == {"normal": pytest.approx(0.8), "slide": pytest.approx(0.1),
+                                        "spin": pytest.approx(0.2)}
+    assert summary["tachometer"] == {"pulses_per_rev": 64, "latency_s": 0.004}
+    assert summary["calibrated_diameters_m"] == pytest.approx([0.909, 0.909, 0.808, 0.808])
+    assert (summary["adhesion_driven"], summary["source"], summary["file"]) == (True, "hand", "odometry.csv")
+    header, columns = truth.columns()
+    assert header == ["t", "speed", "distance", "omega_1", "omega_2", "omega_3", "omega_4", "pulses_1", "pulses_2",
+                      "pulses_3", "pulses_4", "adhesion", "phase"]
+    assert columns[0] is t and columns[-1] is phase
+
+
+def test_slide_statistics_by_hand() -> None:
+    """Axle 1 slides to a slip ratio of −0.3 three times (1.0–1.2 s, 2.0–2.2 s, 3.5–3.7 s) at 10 m/s: depth 0.3,
+    three cycles, 0.9 s of slide; the cycle rate is (cycles − 1)/(last onset − first onset) = 2/2.5 s = 0.8 Hz (an
+    onset is the sample before the slip crosses half the depth). The other axles roll: no cycle, no rate."""
+    t = np.round(np.arange(50) * 0.1, 10)
+    speed = np.full(t.size, 10.0)
+    diameters = np.full(4, 0.9)
+    circumferential = np.tile(speed[:, None], (1, 4))
+    for start in (1.0, 2.0, 3.5):
+        inside = (t >= start - 1e-9) & (t <= start + 0.2 + 1e-9)
+        circumferential[inside, 0] = 7.0  # (7 − 10)/10 = −0.3
+    truth = ad.OdometryTruth(t, speed, np.cumsum(speed) * 0.1, circumferential / (0.5 * diameters),
+                             np.zeros((t.size, 4), int), np.zeros(t.size, int), np.zeros(t.size, int), diameters,
+                             diameters, ad.Tachometer(), True, "hand")
+    first, *others = ad.slide_statistics(truth)["axles"]
+    assert first == {"axle": 1, "max_slide_ratio": 0.3, "max_spin_ratio": 0.0, "slide_cycles": 3,
+                     "cycle_rate_hz": 0.8, "slide_seconds": 0.9}
+    assert all(axle["slide_cycles"] == 0 and axle["cycle_rate_hz"] is None for axle in others)

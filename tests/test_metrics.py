@@ -164,3 +164,175 @@ def test_widest_good_band_needs_two_bins_and_takes_the_longest_run():
     assert _widest_band(f, np.array([0, 1, 1, 0, 1, 0, 0, 0], dtype=bool)) == (0.5, 1.0)  # two bins: a band
     assert _widest_band(f, np.array([1, 1, 0, 1, 1, 1, 0, 1], dtype=bool)) == (1.5, 2.5)  # the longest of three
     assert _widest_band(f, np.array([0, 1, 0, 1, 0, 0, 0, 1], dtype=bool)) is None  # single bins only
+
+
+def test_joint_metrics_by_hand():
+    """Margins to the nearer limit, peak ratios at the first sample of the largest |value|, the CLIK errors after
+    the trimmed start (a 5 m spike inside it does not count), a trim longer than the run keeps the last sample."""
+    from pipeline.evaluation.metrics import joint_metrics
+
+    t = np.arange(200) * 0.01
+    q = np.column_stack([0.2 * np.sin(np.pi * t), -0.5 + 0.1 * t])
+    velocity = np.zeros((200, 2))
+    velocity[57, 0], velocity[90, 0] = -3.0, 3.0  # the first of two equal peaks counts
+    velocity[10, 1] = 1.0
+    acceleration = np.zeros((200, 2))
+    acceleration[120, 1], acceleration[5, 0] = 10.0, -4.0
+    position_error = np.zeros((200, 3))
+    position_error[3] = [5.0, 0.0, 0.0]
+    position_error[50] = [0.3, -0.4, 0.0]  # |e| = 0.5
+    orientation_error = np.zeros(200)
+    orientation_error[[2, 70]] = [1.0, 0.02]
+    manipulability = np.linspace(0.5, 0.1, 200)
+    joints = joint_metrics(t, q, velocity, acceleration, np.array([-1.0, -1.0]), np.array([0.5, 1.0]),
+                           np.array([2.0, 4.0]), np.array([8.0, 20.0]), ("a", "b"), manipulability,
+                           position_error, orientation_error, trim_steps=10)
+    # q₀ ∈ [−0.2, 0.2]: min(−0.2 + 1, 0.5 − 0.2) = 0.3; q₁ ∈ [−0.5, −0.301]: min(−0.5 + 1, 1 + 0.301) = 0.5
+    assert joints.margin == pytest.approx((0.3, 0.5), abs=1e-4)
+    assert joints.peak_speed_ratio == pytest.approx((1.5, 0.25))
+    assert joints.peak_speed_time == pytest.approx((0.57, 0.10))
+    assert joints.peak_acceleration_ratio == pytest.approx((0.5, 0.5))
+    assert joints.peak_acceleration_time == pytest.approx((0.05, 1.20))
+    assert joints.min_manipulability == pytest.approx(0.1)
+    assert (joints.max_position_error, joints.max_orientation_error) == pytest.approx((0.5, 0.02))
+    assert joints.joint_names == ("a", "b")
+    late = joint_metrics(t, q, velocity, acceleration, np.array([-1.0, -1.0]), np.array([0.5, 1.0]),
+                         np.array([2.0, 4.0]), np.array([8.0, 20.0]), ("a", "b"), manipulability,
+                         position_error, orientation_error, trim_steps=500)
+    assert (late.max_position_error, late.max_orientation_error) == (0.0, 0.0)
+
+
+def test_joint_metrics_of_a_parabola_take_its_exact_derivatives():
+    """q = ½·a·t² + v₀·t: differences are exact on a parabola at their midpoints, so the peak |q̇| is the last
+    (backward) difference |v₀ + a·(t_end − T/2)| and |q̈| = a (the ratios against the limits, by hand)."""
+    from pipeline.evaluation.metrics import joint_metrics_of
+
+    period = 0.004
+    t = np.arange(501) * period  # 0 … 2 s
+    q = np.column_stack([0.5 * 1.5 * t**2 - 1.0 * t, 0.5 * -0.6 * t**2])
+    zeros = np.zeros((t.size, 3))
+    joints = joint_metrics_of(t, q, period, np.full(2, -5.0), np.full(2, 5.0), np.array([4.0, 2.4]),
+                              np.array([3.0, 1.2]), ("a", "b"), np.ones(t.size), zeros, np.zeros(t.size), 0)
+    end = 2.0 - period / 2
+    assert joints.peak_speed_ratio == pytest.approx((abs(-1.0 + 1.5 * end) / 4.0, 0.6 * end / 2.4), rel=1e-9)
+    assert joints.peak_acceleration_ratio == pytest.approx((0.5, 0.5), rel=1e-6)  # 1.5/3, 0.6/1.2
+    assert joints.peak_speed_time == pytest.approx((2.0, 2.0))
+
+
+def test_reproduced_bandwidth_stops_at_the_first_bad_bin_above_the_band_floor():
+    """Bins from band_low_hz upward, each good if coherence ≥ level and |H| within ±tolerance dB: the bandwidth is
+    the last good bin before the first bad one (bins below band_low_hz do not count)."""
+    from pipeline.evaluation.metrics import reproduced_bandwidth
+
+    params = MetricsParams(band_low_hz=1.0, coherence_level=0.9, gain_tolerance_db=1.0)
+    frequency = np.arange(11.0)
+    gain = np.ones(11)
+    coherence = np.ones(11)
+    gain[0] = 5.0  # below the band floor
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 10.0
+    edge = 10 ** (1.0 / 20.0)
+    gain[6] = edge * 1.001
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 5.0
+    gain[6] = edge * 0.999  # inside the tolerance
+    gain[8] = 0.999 / edge  # below −1 dB
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 7.0
+    coherence[3] = 0.899
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 2.0
+    coherence[1] = 0.5
+    assert reproduced_bandwidth(frequency, gain, coherence, params) == 0.0
+
+
+def _perfect_channels() -> dict:
+    """Hand-made metrics of a perfect reproduction of a well-excited reference on every channel."""
+    from pipeline.evaluation.metrics import CHANNEL_UNITS, ChannelMetrics
+
+    return {name: ChannelMetrics(name, CHANNEL_UNITS[name], rms_error=0.0, nrmse=0.0, nrmse_band=0.0, correlation=1.0,
+                                 mean_coherence=1.0, min_coherence=1.0, bandwidth_hz=10.0, reference_rms=1.0,
+                                 reference_rms_band=1.0) for name in CHANNELS}
+
+
+def test_verdict_fails_on_each_joint_figure_beyond_its_threshold_with_the_numbers():
+    """Manipulability below its minimum, CLIK position and orientation errors above theirs each fail the run with
+    the figure and the limit in the message (mm and degrees by hand); exactly at the thresholds it passes."""
+    thresholds = Thresholds()  # 1e-3 manipulability, 1 mm, 0.1°
+    channels = _perfect_channels()
+    assert verdict("gyro", channels, _joints(min_manipulability=1e-3, max_position_error=1e-3,
+                                             max_orientation_error=np.radians(0.1)), thresholds,
+                   MetricsParams()).passed
+    cases = [
+        (_joints(min_manipulability=5e-4), "manipulability drops to 5.00e-04 (minimum 1.0e-03): the arm passes near "
+                                           "a singularity"),
+        (_joints(max_position_error=2.5e-3), "CLIK position error reaches 2.50 mm (limit 1.00 mm)"),
+        (_joints(max_orientation_error=np.radians(0.25)), "CLIK orientation error reaches 0.250° (limit 0.100°)"),
+    ]
+    for joints, message in cases:
+        result = verdict("gyro", channels, joints, thresholds, MetricsParams())
+        assert not result.passed and result.failures == (message,)
+
+
+def test_verdict_refuses_non_finite_metrics_and_a_run_with_nothing_to_judge():
+    """A NaN metric (nan > limit is False) is a failure naming the channel, not a silent pass; judged channels
+    that do not vary, or hold too little energy, leave nothing to validate: a failure saying so."""
+    import dataclasses
+
+    channels = _perfect_channels()
+    channels["wy"] = dataclasses.replace(channels["wy"], nrmse=float("nan"))
+    result = verdict("gyro", channels, _joints(), Thresholds(), MetricsParams())
+    assert not result.passed
+    assert result.failures == ("wy: the metrics are not finite numbers (the reference or reproduced signal overflows "
+                               "or holds non-finite values); check the input data",)
+    still = {**channels, **{name: dataclasses.replace(channels[name], nrmse=None) for name in ("wx", "wy", "wz")}}
+    assert verdict("gyro", still, _joints(), Thresholds(), MetricsParams()).failures[0].startswith(
+        "none of the judged channels (wx, wy, wz) varies in this run")
+    faint = {**channels, **{name: dataclasses.replace(channels[name], reference_rms=1e-4, reference_rms_band=1e-4)
+                            for name in ("fx", "fy")}}
+    faint_result = verdict("accel", faint, _joints(), Thresholds(), MetricsParams())
+    assert any(f.startswith("none of the judged channels (fx, fy) holds enough energy") for f in faint_result.failures)
+    assert verdict("accel", channels, _joints(), Thresholds(), MetricsParams()).passed
+
+
+def test_segment_note_by_hand_and_a_joint_near_its_position_limit_fails():
+    """30 s at 100 Hz with 2 s trimmed each end: 26 s judged, so a Welch segment is at most 2·2600 // 8 = 650
+    samples (7 half-overlapping segments), 6.5 s instead of 10 s: the note says so with 1/6.5 = 0.15 Hz; at 120 s
+    nothing is shortened. A joint 0.01 rad (0.6°) from its limit fails against the 0.05 rad (2.9°) minimum."""
+    from pipeline.evaluation.metrics import segment_note
+
+    assert segment_note(3000, 100.0, MetricsParams()) == (
+        "metrics.segment 10 s shortened to 6.5 s: the judged run holds 26 s and coherence needs 7 averaged "
+        "segments (frequency resolution 0.15 Hz)")
+    assert segment_note(12_000, 100.0, MetricsParams()) is None
+    result = verdict("gyro", _perfect_channels(), _joints(margin=(0.5, 0.01, 0.5, 0.5, 0.5, 0.5)), Thresholds(),
+                     MetricsParams())
+    assert not result.passed and len(result.failures) == 1
+    assert result.failures[0].startswith("joint 2 (joint_2) comes within 0.6° of its position limit")
+    assert result.failures[0].endswith("(minimum 2.9°)")
+    assert verdict("gyro", _perfect_channels(), _joints(margin=(0.05,) * 6), Thresholds(), MetricsParams()).passed
+
+
+def test_a_trim_longer_than_half_the_run_is_shortened_to_leave_the_middle_half():
+    """metrics.trim cuts trim·rate samples at each end unless that leaves fewer than 8 (2·cut ≥ n − 8): then
+    cut = (n − 8)//4 at each end. 100 samples at 10 Hz: trim 4.6 s (46 each end, 2·46 ≥ 92) → 23; trim 4.5 s → 45
+    (90 < 92: 10 samples left); trim 0 → the whole run. The metrics of such a short run are then computed."""
+    from pipeline.evaluation.metrics import _trim_slice
+
+    assert _trim_slice(100, 10.0, 4.5) == slice(45, 55)
+    assert _trim_slice(100, 10.0, 4.6) == slice(23, 77)
+    assert _trim_slice(100, 10.0, 4.0) == slice(40, 60)
+    assert _trim_slice(100, 10.0, 0.0) == slice(0, 100)
+    assert _trim_slice(9, 10.0, 1.0) == slice(0, 9)  # (9 − 8)//4 = 0
+    reference = _broadband(4 * int(RATE), seed=2)  # 4 s at 500 Hz, default trim 2 s: cut (2000 − 8)//4 = 498
+    channels, _ = signal_metrics(reference, 0.5 * reference, RATE, MetricsParams())
+    assert all(np.isfinite(channels[name].nrmse) and channels[name].nrmse > 0.4 for name in CHANNELS)
+
+
+def test_a_band_without_a_single_spectral_bin_reports_zero_coherence_not_a_crash():
+    """Welch segments of 1 s give bins at whole hertz: a 0.2–0.3 Hz band holds none. The channel then reports
+    coherence 0 (mean and minimum), no band bins and no energetic coherence, and the bandwidth from the bins above
+    band_low_hz as usual."""
+    reference = _broadband(20 * int(RATE), seed=6)
+    params = MetricsParams(band_low_hz=0.2, band_hz=0.3, segment=1.0, trim=0.5)
+    channels, spectra = signal_metrics(reference, reference, RATE, params)
+    assert spectra.frequency[1] == pytest.approx(1.0)
+    for metric in channels.values():
+        assert (metric.mean_coherence, metric.min_coherence, metric.band_bins) == (0.0, 0.0, 0)
+        assert metric.energetic_coherence is None and metric.energetic_bins == 0

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import json
+import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -386,6 +389,7 @@ def test_ros2_goal_read_back_equals_program_and_is_yaml(tmp_path: Path) -> None:
     np.testing.assert_allclose(positions, program.q, atol=1e-12)
     times = np.array([p["time_from_start"]["sec"] + 1e-9 * p["time_from_start"]["nanosec"] for p in points])
     np.testing.assert_allclose(times, np.arange(program.n) * PERIOD, atol=1e-12)
+    assert goal["goal_time_tolerance"] == {"sec": 0, "nanosec": 500_000_000}  # 0.5 s, as sec + nanosec
     velocities = np.array([p["velocities"] for p in points])
     np.testing.assert_allclose(velocities[1:-1], (program.q[2:] - program.q[:-2]) / (2 * PERIOD), atol=1e-9)
     back = read_program(path)
@@ -724,6 +728,38 @@ def test_fixed_point_text_equals_python_formatting() -> None:
     assert all("  " not in line and not line.startswith(" ") for line in lines)  # no padding
 
 
+def test_fixed_text_of_a_table_at_its_widest_is_written_whole(monkeypatch) -> None:
+    """Every value negative with the most integer digits of its column, so each row is exactly as long as the
+    buffer allows per row (sign, digits, '.', decimals, separators, newline): the text is complete and exact,
+    row by row, in one chunk and across chunks."""
+    import io
+
+    from pipeline.programs import fixedtext
+
+    row = "-12.5,-3.25,-100.000\n"
+    table = np.tile([-12.5, -3.25, -100.0], (7, 1))
+    buffer = io.StringIO()
+    fixedtext.write_fixed(buffer, table, [1, 2, 3], ",")
+    assert buffer.getvalue() == row * 7
+    small = io.StringIO()
+    monkeypatch.setattr(fixedtext, "ROWS_PER_CHUNK", 3)  # 3 + 3 + 1 rows
+    fixedtext.write_fixed(small, table, [1, 2, 3], ",")
+    assert small.getvalue() == row * 7
+
+
+@pytest.mark.parametrize(("values", "decimals", "digits"), [
+    ([0.0], 3, 1), ([0.4], 0, 1), ([9.9994], 3, 1), ([9.9996], 3, 2), ([-123.456], 2, 3), ([99999.5], 0, 6),
+    ([1e12, -3.0], 4, 13), ([], 5, 1),
+])
+def test_fixed_text_row_width_counts_the_integer_digits_of_the_rounded_largest_value(values, decimals, digits):
+    """The kernel writes into a buffer sized from each column's integer digits after rounding to its decimals (the
+    kernel has no bounds check, so the count must never be short): 9.9996 at 3 decimals rounds to 10.000, two
+    digits; 99999.5 at 0 decimals rounds to 100000 (ties to even), six; an empty column, one."""
+    from pipeline.programs.fixedtext import _integer_digits
+
+    assert _integer_digits(np.array(values), decimals) == digits
+
+
 def test_rig_tracking_model_gives_the_predicted_actual_over_the_whole_program() -> None:
     """With report.json's rig.tracking (branch rig's layout), the predicted joints lag the command: behind it
     while the approach accelerates, equal at rest."""
@@ -837,3 +873,246 @@ def test_summary_reports_torque_peaks_and_not_published(smart_six_program) -> No
     assert "limit not published" in text and "payload moment" in text
     # the payload's static share on axis 5 is bounded by m·g·(lever ≤ flange-to-axis-5 distance + 45 mm): tiny
     assert 0.0 < check.payload_peak[4] < 0.40 * G * 0.3
+
+
+class _FakeRobot:
+    """ur_rtde's RTDEControlInterface and RTDEReceiveInterface in one, recording every call; its actual joints
+    trail the last servoJ target by 0.01 rad and its clock starts at 1000 s and ticks 0.002 s per cycle."""
+
+    def __init__(self):
+        self.calls: list[tuple] = []
+        self.target = [0.0] * 6
+        self.clock = 1000.0
+
+    def moveJ(self, q, speed, acceleration):  # noqa: N802 (ur_rtde's names)
+        self.calls.append(("moveJ", list(q), speed, acceleration))
+        self.target = list(q)
+
+    def initPeriod(self):  # noqa: N802
+        self.calls.append(("initPeriod",))
+        return len(self.calls)
+
+    def servoJ(self, q, speed, acceleration, period, lookahead, gain):  # noqa: N802
+        self.calls.append(("servoJ", list(q), speed, acceleration, period, lookahead, gain))
+        self.target = list(q)
+
+    def waitPeriod(self, token):  # noqa: N802
+        self.calls.append(("waitPeriod", token))
+        self.clock += 0.002
+
+    def servoStop(self):  # noqa: N802
+        self.calls.append(("servoStop",))
+
+    def stopScript(self):  # noqa: N802
+        self.calls.append(("stopScript",))
+
+    def getTimestamp(self):  # noqa: N802
+        return self.clock
+
+    def getActualQ(self):  # noqa: N802
+        return [v - 0.01 for v in self.target]
+
+
+def test_ur_replay_streams_every_row_with_servoj_and_records_in_the_urdf_convention(tmp_path, monkeypatch, capsys):
+    """The replay script with a fake robot: moveJ to the first row at the header's speed and acceleration, one
+    initPeriod/servoJ/waitPeriod per row with the header's period, lookahead and gain, servoStop and stopScript at
+    the end; the record's t counts from the first sample and its joints are q_urdf = sign·(q_controller − offset)
+    worked out by hand. ``main`` refuses a run without --robot-ip (exit 2) and writes the record with one."""
+    import types
+
+    header = {"period_s": 0.002, "lookahead_s": 0.05, "gain": 500.0, "movej_speed_rad_s": 0.3,
+              "movej_acceleration_rad_s2": 0.6, "sign": [1, -1, 1, 1, -1, 1], "offset_deg": [0, 90, 0, 0, 0, 180],
+              "joints": ["a", "b", "c", "d", "e", "f"]}
+    rows = [[0.1 * k + 0.01 * j for j in range(6)] for k in range(3)]
+    robot = _FakeRobot()
+    recorded = ur_replay.stream(robot, robot, header, rows)
+    assert robot.calls[0] == ("moveJ", rows[0], 0.3, 0.6)
+    servo = [c for c in robot.calls if c[0] == "servoJ"]
+    assert servo == [("servoJ", row, 0.0, 0.0, 0.002, 0.05, 500.0) for row in rows]
+    assert [c[0] for c in robot.calls[1:5]] == ["initPeriod", "servoJ", "waitPeriod", "initPeriod"]
+    assert robot.calls[-2:] == [("servoStop",), ("stopScript",)]
+    np.testing.assert_allclose([r[0] for r in recorded], [0.0, 0.002, 0.004], atol=1e-9)
+    actual = rows[2][:]  # the last row's target less 0.01 rad, then sign·(q − offset)
+    expected = [s * (q - 0.01 - math.radians(o)) for q, s, o in zip(actual, header["sign"], header["offset_deg"],
+                                                                    strict=True)]
+    np.testing.assert_allclose(recorded[2][1:], expected, atol=1e-12)
+    assert ur_replay.to_urdf({}, [0.5] * 6) == [0.5] * 6  # no convention stated: the identity
+
+    stream = tmp_path / "p.csv"
+    lines = [f"# {key}: {json.dumps(value)}" for key, value in {**header, "home_rad": rows[0]}.items()]
+    lines += ["t,a,b,c,d,e,f"] + [",".join(f"{v:.9f}" for v in [0.002 * k, *row]) for k, row in enumerate(rows)]
+    stream.write_text("\n".join(lines) + "\n")
+    assert ur_replay.main([str(stream)]) == 2
+    assert "--robot-ip is needed" in capsys.readouterr().err
+    fake = _FakeRobot()
+    monkeypatch.setitem(sys.modules, "rtde_control", types.SimpleNamespace(RTDEControlInterface=lambda ip: fake))
+    monkeypatch.setitem(sys.modules, "rtde_receive", types.SimpleNamespace(RTDEReceiveInterface=lambda ip: fake))
+    record = tmp_path / "measured.csv"
+    assert ur_replay.main([str(stream), "--robot-ip", "10.0.0.2", "--record", str(record)]) == 0
+    out = record.read_text().splitlines()
+    assert out[0] == "t,q_a,q_b,q_c,q_d,q_e,q_f" and len(out) == 4
+    np.testing.assert_allclose([float(v) for v in out[3].split(",")[1:]], expected, atol=1e-9)
+    assert "stream OK: 3 rows, 0.0 s at 2 ms, lookahead 0.05 s, gain 500.0" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("# period_s: 0.002\n", "no column header"),
+    ("t,a\n0.0,x\n", "row 2 is not numbers"),
+    ("t,a,b\n0.0,1.0\n", "row 2 has 2 values, expected 3"),
+])
+def test_ur_replay_refuses_a_stream_it_cannot_read_with_the_row(tmp_path, text, message, capsys):
+    path = tmp_path / "s.csv"
+    path.write_text(text)
+    with pytest.raises(ur_replay.StreamError, match=message):
+        ur_replay.read_stream(str(path))
+    assert ur_replay.main([str(path), "--dry-run"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_ur_replay_check_names_settings_outside_ur_rtde_ranges_and_a_wrong_home():
+    """lookahead 0.03–0.2 s and gain 100–2000 (ur_rtde's servoJ documentation), edges included; a missing
+    period stops the check; fewer than two rows; a first row away from home_rad by more than 1e-6 rad."""
+    rows = [[0.0] * 6, [0.0] * 6]
+    times = [0.0, 0.002]
+    ok = {"period_s": 0.002, "lookahead_s": 0.03, "gain": 2000.0}
+    assert ur_replay.check_stream(ok, times, rows) == []
+    assert ur_replay.check_stream({**ok, "lookahead_s": 0.2, "gain": 100.0}, times, rows) == []
+    assert ur_replay.check_stream({**ok, "lookahead_s": 0.21, "gain": 99.0}, times, rows) == [
+        "lookahead 0.21 s outside ur_rtde's range (0.03, 0.2)", "gain 99.0 outside ur_rtde's range (100.0, 2000.0)"]
+    assert ur_replay.check_stream({**ok, "lookahead_s": 0.029}, times, rows) == [
+        "lookahead 0.029 s outside ur_rtde's range (0.03, 0.2)"]
+    assert ur_replay.check_stream({"lookahead_s": 0.05}, times, rows) == ["header: period_s missing or not positive"]
+    assert ur_replay.check_stream(ok, times[:1], rows[:1]) == ["the stream has fewer than 2 rows"]
+    assert ur_replay.check_stream({**ok, "home_rad": [0.0] * 5 + [2e-6]}, times, rows) == [
+        "the first row is not the home pose"]
+    assert ur_replay.check_stream({**ok, "home_rad": [0.0] * 5 + [0.9e-6]}, times, rows) == []
+
+
+def test_tracking_model_is_read_from_each_form_of_a_reports_rig_section():
+    """report.json's rig section states the tracking model as rig.tracking {delay_s, natural_frequency_hz,
+    damping}, as rig.model {delay, natural_frequency, damping} or flat on rig; the first complete block wins; an
+    incomplete or unreadable one gives None (an ideal rig), so does a section that is not a table."""
+    from pipeline.programs.rundir import tracking_model
+
+    tracking = {"delay_s": 0.006, "natural_frequency_hz": [12.0] * 6, "damping": [0.7] * 6}
+    model = tracking_model({"tracking": tracking})
+    assert (model.delay, model.natural_frequency, model.damping) == (0.006, (12.0,) * 6, (0.7,) * 6)
+    older = tracking_model({"model": {"delay": 0.01, "natural_frequency": [9.0] * 6, "damping": [0.5] * 6}})
+    assert (older.delay, older.natural_frequency[0], older.damping[0]) == (0.01, 9.0, 0.5)
+    flat = tracking_model({"delay_s": 0.02, "natural_frequency_hz": [8.0] * 6, "damping": [0.6] * 6})
+    assert (flat.delay, flat.natural_frequency[0]) == (0.02, 8.0)
+    both = tracking_model({"tracking": {"delay_s": 0.001}, "model": {**tracking, "delay_s": 0.003}})
+    assert both.delay == 0.003  # the incomplete tracking block is passed over
+    assert tracking_model({"tracking": {**tracking, "damping": ["x"] * 6}}) is None
+    for section in (None, [], "rig", {"tracking": "x"}, {}):
+        assert tracking_model(section) is None
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"t": np.zeros(1), "command": np.zeros((1, 6))}, "joints.csv needs at least 2 rows"),
+    ({"command": np.zeros((3, 5))}, r"expected 6 joint columns on 3 rows, got shape \(3, 5\)"),
+    ({"predicted_imu": np.zeros((3, 3))}, r"predicted_imu must have shape \(3, 6\), got \(3, 3\)"),
+    ({"reference_imu": np.zeros((2, 6))}, r"reference_imu must have shape \(3, 6\)"),
+    ({"speed": np.zeros((3, 1))}, r"speed must have shape \(3,\), got \(3, 1\)"),
+    ({"period": 0.0}, "controller period 0.0 s must be positive"),
+    ({"period": float("nan")}, "controller period nan s must be positive"),
+])
+def test_run_data_of_mismatched_shapes_is_refused_naming_the_table(changes, message):
+    arrays = {"robot": "smart_six", "t": np.arange(3) * PERIOD, "period": PERIOD, "command": np.zeros((3, 6)),
+              "source": "q"}
+    with pytest.raises(WorkbenchError, match=message):
+        RunData(**{**arrays, **changes})
+
+
+def _header_lines(**changes) -> list[str]:
+    fields = {"robot": "ur10", "period_s": 0.008, "sign": [1, 1, 1, 1, 1, 1], "offset_deg": [0, -90, 0, -90, 0, 0],
+              "home_deg": [0, -90, 90, -90, -90, 0], "decimals": 9, **changes}
+    return ["\ufeff# washout-workbench program", "# a note: without the key syntax", *(
+        f"# {key}: {json.dumps(value)}" for key, value in fields.items() if value is not None)]
+
+
+def test_program_header_is_read_with_its_title_and_notes_skipped_and_its_edges_inclusive():
+    """``# key: value`` lines are JSON; a title line and a key with a space are not fields; a BOM is dropped; the
+    ranges' edges are accepted (period 0.1 ms and 1 s, 17 decimals, angles of ±3600°)."""
+    from pipeline.programs.header import parse_header
+
+    fields = parse_header(_header_lines(), "p.csv")
+    assert fields["robot"] == "ur10" and fields["period_s"] == 0.008 and fields["decimals"] == 9
+    assert fields["sign"] == [1.0] * 6 and fields["offset_deg"] == [0.0, -90.0, 0.0, -90.0, 0.0, 0.0]
+    assert "a note" not in fields and "washout-workbench program" not in fields
+    for edge in ({"period_s": 1e-4}, {"period_s": 1.0}, {"decimals": 17}, {"decimals": 0},
+                 {"home_deg": [3600, -3600, 0, 0, 0, 0]}, {"sign": [-1, 1, -1, 1, -1, 1]}):
+        parse_header(_header_lines(**edge), "p.csv")
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"robot": None}, "header has no 'robot'; is this a program exported by the workbench?"),
+    ({"sign": None}, "header has no 'sign'"),
+    ({"robot": 5}, "header field 'robot' is '5', not a robot name"),
+    ({"period_s": 2.0}, r"header field 'period_s' is '2.0', outside 0.0001 … 1;"),
+    ({"period_s": 5e-5}, "header field 'period_s' is '5e-05', outside"),
+    ({"decimals": 18}, "header field 'decimals' is '18', outside 0 … 17"),
+    ({"decimals": 2.5}, "header field 'decimals' is '2.5', not a whole number"),
+    ({"sign": [1, 1, 1, 1, 1, 0.5]}, "header field 'sign' must hold six values of \\+1 or -1"),
+    ({"sign": [1, 1, 1]}, "header field 'sign' must be a list of 6 numbers"),
+    ({"offset_deg": [0, 0, 0, 0, 0, 3600.5]}, r"header field 'offset_deg\[5\]' is '3600.5', outside -3600 … 3600"),
+    ({"home_rad": [0, 0, 0, 0, 0, "x"]}, r"header field 'home_rad\[5\]' is 'x', not a number"),
+])
+def test_program_header_refuses_each_bad_field_naming_it(changes, message):
+    from pipeline.errors import InputError
+    from pipeline.programs.header import parse_header
+
+    with pytest.raises(InputError, match=f"^p.csv: {message}"):
+        parse_header(_header_lines(**changes), "p.csv")
+
+
+def test_program_header_refuses_non_finite_unreadable_and_too_deep_values():
+    from pipeline.errors import InputError
+    from pipeline.limits import MAX_JSON_DEPTH
+    from pipeline.programs.header import parse_header
+
+    lines = _header_lines()
+    with pytest.raises(InputError, match=r"header field 'period_s' is NaN is not a finite number \('NaN'\)"):
+        parse_header([*lines, "# period_s: NaN"], "p.csv")
+    with pytest.raises(InputError, match=r"header field 'robot' is not readable \('\{ur10'\); re-export"):
+        parse_header([*lines, "# robot: {ur10"], "p.csv")
+    deep = "[" * (MAX_JSON_DEPTH + 1) + "]" * (MAX_JSON_DEPTH + 1)
+    with pytest.raises(InputError, match="header field 'phases' is longer or deeper than a program header holds"):
+        parse_header([*lines, f"# phases: {deep}"], "p.csv")
+    parse_header([*lines, "# phases: " + "[" * MAX_JSON_DEPTH + "]" * MAX_JSON_DEPTH], "p.csv")
+
+
+def test_checking_a_file_with_another_payload_mass_refuses_one_outside_0_to_100_kg(tmp_path: Path,
+                                                                                   smart_six_program) -> None:
+    """``check --payload-mass``: 0 and 100 kg are checked (the edges), NaN, −0.1 and 100.1 kg are refused in one
+    line naming the option; the checked payload is the one given."""
+    from pipeline.errors import InputError
+
+    run, _ = smart_six_program
+    path = tmp_path / "p.c4g"
+    export_program(run, "c4g", path, ProgramParams(fade=1.0, dwell=0.5))
+    for mass in (0.0, 100.0):
+        check_program_file(path, payload_mass=mass)
+    for mass in (float("nan"), -0.1, 100.1, float("inf")):
+        with pytest.raises(InputError, match=r"^--payload-mass: .* kg must lie in 0–100 kg$"):
+            check_program_file(path, payload_mass=mass)
+
+
+def test_an_export_that_would_not_fit_on_disk_is_refused_before_any_work(tmp_path: Path, monkeypatch) -> None:
+    """The space an export needs is rows × bytes per row (ur: 110) plus a tenth and 64 MiB: 10⁶ rows need
+    1.1·1.1·10⁸ + 2²⁶ = 188 108 864 bytes; exactly that much free passes, one byte less is refused in one line; a
+    format without a size estimate is not checked."""
+    import shutil
+    from types import SimpleNamespace
+
+    from pipeline.errors import InputError
+    from pipeline.programs.export import check_disk_space
+
+    need = 188_108_864
+    monkeypatch.setattr(shutil, "disk_usage", lambda where: SimpleNamespace(free=need))
+    check_disk_space("ur", tmp_path / "p.csv", 1_000_000)
+    monkeypatch.setattr(shutil, "disk_usage", lambda where: SimpleNamespace(free=need - 1))
+    with pytest.raises(InputError, match=r"^--out: the ur export of 1,000,000 rows needs about 0\.2 GB, .* has 0\.2 GB "
+                                         r"free; free some space or write elsewhere$"):
+        check_disk_space("ur", tmp_path / "missing" / "deeper" / "p.csv", 1_000_000)
+    check_disk_space("ros2", tmp_path / "p.yaml", 10**9)

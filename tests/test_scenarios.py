@@ -308,3 +308,126 @@ def test_piecewise_linear_refuses_mismatched_or_decreasing_knots(knots, values):
 
     with pytest.raises(ValueError, match="matching 1-D knots"):
         PiecewiseLinear(np.array(knots), np.array(values))
+
+
+def test_carbody_kinematics_equal_finite_differences_of_the_carbody_pose() -> None:
+    """Every term of track.carbody_kinematics against the pose it describes, built here independently: the
+    centreline c(s) integrated from the hand-written curvature, cant and gradient knots (a left curve with its
+    clothoids, a vertical curve from −1 % to +2 %), the carbody point p = c + y·n_h(ψ_t) + z·e_z, the attitude
+    R = Rz(ψ) Ry(θ) Rx(φ) with vibration angles added; then f = Rᵀ(p̈ + g e_z) with p̈ by central differences and
+    ω = (Rᵀ Ṙ)^∨ from R(t − h)ᵀ R(t + h). Samples next to a knot (κ' or θ' jumps) are left out."""
+    from scipy.integrate import cumulative_trapezoid
+    from scipy.spatial.transform import Rotation
+
+    from pipeline.scenario.track import Curve, GradeChange, MotionBlock, Straight, Track, carbody_kinematics
+
+    radius, cant, spacing = 100.0, 0.1, 1.5  # a tight curve: the y·ψ̇_t² term reaches 1e-3 m/s²
+    track = Track([Straight(20.0), Curve(radius, 60.0, 40.0, cant), Straight(50.0)],
+                  [GradeChange(at=30.0, gradient=0.02, vertical_radius=2000.0)], initial_gradient=-0.01)
+    h = 1e-3
+    t = np.arange(0.0, 14.0 + h / 2, h)
+    s, v, a = 5.0 * t + 0.4 * t**2, 5.0 + 0.8 * t, np.full(t.size, 0.8)
+
+    def wave(amplitude, frequency):  # value, first and second derivative of A·sin(2πft)
+        w = 2 * np.pi * frequency
+        return amplitude * np.sin(w * t), amplitude * w * np.cos(w * t), -amplitude * w * w * np.sin(w * t)
+
+    y, z = wave(0.05, 1.3), wave(0.005, 2.1)
+    roll, pitch, yaw = wave(0.01, 0.7)[:2], wave(0.008, 0.9)[:2], wave(0.006, 0.5)[:2]
+    block = MotionBlock(s, v, a, y, z, roll, pitch, yaw)
+    force, rate, attitude = carbody_kinematics(track, block, GRAVITY)
+
+    curve_knots = [0.0, 20.0, 60.0, 120.0, 160.0, 210.0]
+    kappa = np.interp(s, curve_knots, [0, 0, 1 / radius, 1 / radius, 0, 0])
+    phi_t = -np.arcsin(np.interp(s, curve_knots, [0, 0, cant, cant, 0, 0]) / spacing)
+    theta0, theta1 = np.arctan(0.01), -np.arctan(0.02)  # Ry positive is nose down: uphill is θ < 0
+    grade_knots = [0.0, 30.0, 30.0 + 2000.0 * abs(theta1 - theta0)]
+    theta_t = np.interp(s, grade_knots, [theta0, theta0, theta1])
+    psi_t = cumulative_trapezoid(kappa * v, t, initial=0.0)  # ψ̇_t = v·κ
+    tangent = np.column_stack([np.cos(theta_t) * np.cos(psi_t), np.cos(theta_t) * np.sin(psi_t), -np.sin(theta_t)])
+    centre = cumulative_trapezoid(tangent * v[:, None], t, axis=0, initial=0.0)
+    normal = np.column_stack([-np.sin(psi_t), np.cos(psi_t), np.zeros(t.size)])
+    p = centre + y[0][:, None] * normal + np.outer(z[0], [0.0, 0.0, 1.0])
+    phi, theta, psi = phi_t + roll[0], theta_t + pitch[0], psi_t + yaw[0]
+    np.testing.assert_allclose(attitude, np.column_stack([phi, theta, psi]), atol=1e-6)
+    rotation = Rotation.from_euler("ZYX", np.column_stack([psi, theta, phi]))  # Rz(ψ)·Ry(θ)·Rx(φ)
+
+    inner = np.arange(1, t.size - 1)
+    knots = np.array(curve_knots + grade_knots[1:])
+    away = np.min(np.abs(s[inner, None] - knots[None, :]), axis=1) > 10 * h * v[inner]
+    inner = inner[away]
+    acceleration = (p[inner + 1] - 2 * p[inner] + p[inner - 1]) / h**2
+    expected_force = rotation[inner].inv().apply(acceleration + [0.0, 0.0, GRAVITY])
+    np.testing.assert_allclose(force[inner], expected_force, atol=2e-4)  # m/s², of |f| ≈ 9.8 and 1 m/s² lateral
+    expected_rate = (rotation[inner - 1].inv() * rotation[inner + 1]).as_rotvec() / (2 * h)
+    np.testing.assert_allclose(rate[inner], expected_rate, atol=2e-6)  # rad/s
+    assert np.ptp(force[inner, 1]) > 0.5 and np.ptp(rate[inner, 2]) > 0.02  # the curve is in the window
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"sample_rate": 0.5}, "sample_rate=0.5 Hz is out of range"),
+    ({"sample_rate": float("nan")}, "sample_rate=nan Hz"),
+    ({"duration": 0.0}, r"duration=0.0 s is out of range; use a value in \(0, 86400\]"),
+    ({"duration": 86400.5}, "duration=86400.5 s is out of range"),
+    ({"duration": float("inf")}, "duration=inf s"),
+    ({"duration": 0.01}, "duration=0.01 s gives fewer than 2 samples at 100.0 Hz"),
+    ({"seed": True}, "seed=True must be an integer"),
+    ({"seed": 1.0}, "seed=1.0 must be an integer"),
+])
+def test_make_scenario_refuses_each_bad_argument_naming_it(kwargs, message) -> None:
+    with pytest.raises(InputError, match=message):
+        make_scenario("standstill", **{"sample_rate": 100.0, **kwargs})
+
+
+def test_make_scenario_limits_are_inclusive_and_resample_refuses_rates_it_cannot_use() -> None:
+    """The edges themselves are accepted (1 Hz, 2 samples exactly, a numpy integer seed); resample refuses a rate
+    ≤ 0 and one that leaves fewer than 2 samples; at the same rate it copies (ratio 1)."""
+    assert make_scenario("standstill", sample_rate=100.0, duration=0.02).n == 3  # t = 0, 0.01, 0.02
+    assert make_scenario("standstill", sample_rate=1.0, duration=5.0, seed=np.int64(3)).n == 6
+    sc = make_scenario("standstill", sample_rate=100.0, duration=1.0)
+    for rate in (0.0, -5.0, float("inf")):
+        with pytest.raises(InputError, match="must be positive"):
+            scenarios.resample(sc, rate)
+    with pytest.raises(InputError, match="leaves fewer than 2 samples"):
+        scenarios.resample(sc, 0.5)  # ⌊1 s · 0.5 Hz⌋ + 1 = 1 sample
+    assert scenarios.resample(sc, 1.0).n == 2
+    same = scenarios.resample(sc, 100.0)
+    np.testing.assert_array_equal(same.specific_force, sc.specific_force)
+    assert same.info["resampled"]["method"] == "resample_poly 1/1"
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("t", np.zeros(1), "at least 2 samples"), ("t", np.zeros((3, 1)), "1-D"),
+    ("specific_force", np.zeros((3, 2)), r"specific_force must have shape \(3, 3\), got \(3, 2\)"),
+    ("angular_rate", np.zeros((4, 3)), r"angular_rate must have shape \(3, 3\)"),
+    ("attitude", np.zeros((3,)), r"attitude must have shape \(3, 3\)"),
+    ("speed", np.zeros((3, 1)), r"speed must have shape \(3,\), got \(3, 1\)"),
+])
+def test_a_scenario_of_mismatched_shapes_is_refused_naming_the_field(field, value, message) -> None:
+    arrays = {"t": np.arange(3.0), "specific_force": np.zeros((3, 3)), "angular_rate": np.zeros((3, 3)),
+              "speed": np.zeros(3), "attitude": np.zeros((3, 3))}
+    with pytest.raises(ValueError, match=message):
+        scenarios.Scenario(name="x", **{**arrays, field: value})
+
+
+def test_piecewise_linear_value_slope_and_integral_inside_and_outside_its_knots_by_hand() -> None:
+    """y = 1 → 3 on [2, 4], then 3 → 3 on [4, 6]; constant outside: ∫₂ˣ y dx = (x − 2) + ½(x − 2)² on [2, 4] (4 at
+    x = 4), 4 + 3(x − 4) beyond, and 1·(x − 2) before the first knot (negative); the slope is 0 outside."""
+    from pipeline.scenario.track import PiecewiseLinear
+
+    curve = PiecewiseLinear(np.array([2.0, 4.0, 6.0]), np.array([1.0, 3.0, 3.0]))
+    x = np.array([-1.0, 2.0, 3.0, 4.0, 5.0, 8.0])
+    np.testing.assert_allclose(curve.value(x), [1.0, 1.0, 2.0, 3.0, 3.0, 3.0])
+    np.testing.assert_allclose(curve.slope(x), [0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(curve.integral(x), [-3.0, 0.0, 1.5, 4.0, 7.0, 16.0])
+    constant = PiecewiseLinear(np.array([5.0]), np.array([2.0]))  # one knot: a constant
+    np.testing.assert_allclose(constant.integral(np.array([4.0, 7.0])), [-2.0, 4.0])
+
+
+def test_traction_states_when_it_reaches_199_5_km_h(traction: scenarios.Scenario) -> None:
+    """The info's time to reach 199.5 km/h is the first time the run's speed reaches 199.5/3.6 m/s, within one step
+    of the speed dynamics' grid (the output's speed is interpolated from it); the train gains well under 1 km/h a
+    second there, so a threshold 0.3 km/h off moves the time by more than a step."""
+    stated = traction.info["time_to_reach_199_5_km_h_s"]
+    first = traction.t[np.flatnonzero(traction.speed >= 199.5 / 3.6)[0]]
+    assert stated == pytest.approx(first, abs=scenarios.DYNAMICS_STEP)

@@ -596,3 +596,371 @@ def test_stated_static_segments_are_whole_quiet_windows_of_the_run(round_trip):
         assert stop + dt == pytest.approx(round(stop + dt), abs=1e-9)
         inside = (t >= start) & (t <= stop)
         assert np.abs(values[inside, 3:]).max() < 2e-3
+
+
+def test_error_model_output_by_hand_mount_matrix_bias_saturation_quantisation():
+    """y = Q(sat((I + K)·R_mᵀ·x + b₀)) for a constant input, every term worked out by hand (noise-free):
+    R_m = Rz(90°), so R_mᵀ·[1, 2, 3] = [2, −1, 3]; K from ``scale_factor`` (diagonal) and ``cross_axis``
+    (K_xy K_xz K_yx K_yz K_zx K_zy); sat() clips at ``range`` before Q() rounds to ``lsb`` (the z axis shows the
+    order: 3.44 clipped to 2.95, then 2.95/0.2 = 14.75 → 15 counts = 3.0)."""
+    t = np.arange(100) / 100.0
+    ideal = np.tile([1.0, 2.0, 3.0, 0.1, 0.2, 0.3], (t.size, 1))
+    accel = TriadErrorParams(bias=(0.5, 0.0, -0.5), scale_factor=(0.1, 0.2, 0.3),
+                             cross_axis=(0.01, 0.02, 0.03, 0.04, 0.05, 0.06), range=2.95, lsb=0.2)
+    model = SensorModelParams(enabled=True, mount_rpy=(0.0, 0.0, math.pi / 2), accel=accel)
+    sim = simulate_sensor(t, ideal, model)
+    # A·[2, −1, 3] = [2.2 − 0.01 + 0.06, 0.06 − 1.2 + 0.12, 0.10 − 0.06 + 3.9] = [2.25, −1.02, 3.94]; + b₀
+    # = [2.75, −1.02, 3.44]; clipped at 2.95: [2.75, −1.02, 2.95]; in counts of 0.2: [13.75, −5.1, 14.75]
+    np.testing.assert_allclose(sim.specific_force, np.tile([2.8, -1.0, 3.0], (t.size, 1)), atol=1e-12)
+    np.testing.assert_allclose(sim.angular_rate, np.tile([0.2, -0.1, 0.3], (t.size, 1)), atol=1e-12)  # R_mᵀ·ω
+    np.testing.assert_array_equal(sim.t, t)
+    assert sim.sample_rate == pytest.approx(100.0)
+    # a negative excursion saturates at −range
+    low = simulate_sensor(t, -10.0 * ideal, dataclasses.replace(model, accel=TriadErrorParams(range=4.0)))
+    np.testing.assert_allclose(low.specific_force[0], [-4.0, 4.0, -4.0], atol=1e-12)  # R_mᵀ·[−10, −20, −30]
+
+
+def test_error_model_samples_at_its_own_rate_and_holds_onto_the_grid():
+    """output_rate 25 Hz on a 100 Hz grid: samples at t₀ + k/25 of the (linear) input, exactly; white noise of
+    density N has the per-sample σ = N·√(output rate) (not the input rate); on the grid, each time holds the latest
+    sample at or before it (zero-order hold: value(t) = ⌊25 t⌋/25 for the input f_x = t)."""
+    from pipeline.sensor.errormodel import simulate_on_grid
+
+    t = np.arange(400) / 100.0
+    ideal = np.zeros((t.size, 6))
+    ideal[:, 0] = t
+    model = SensorModelParams(enabled=True, output_rate=25.0)
+    sim = simulate_sensor(t, ideal, model)
+    np.testing.assert_allclose(sim.t, np.arange(100) / 25.0, atol=1e-12)  # ⌊3.99·25⌋ + 1 = 100 samples
+    np.testing.assert_allclose(sim.specific_force[:, 0], sim.t, atol=1e-12)
+    assert sim.sample_rate == 25.0
+    held = simulate_on_grid(t, ideal, model)
+    np.testing.assert_allclose(held[:, 0], np.floor(25.0 * t + 1e-9) / 25.0, atol=1e-12)
+    density = 1e-3
+    long_t = np.arange(40_000) / 100.0
+    noisy = simulate_sensor(long_t, np.zeros((long_t.size, 6)), SensorModelParams(
+        enabled=True, seed=2, output_rate=25.0, gyro=TriadErrorParams(noise_density=density)))
+    np.testing.assert_allclose(noisy.angular_rate.std(axis=0), density * 5.0, rtol=0.03)  # 10 000 samples
+    np.testing.assert_array_equal(noisy.specific_force, 0.0)
+
+
+def test_error_model_anti_alias_filter_gain_and_nyquist_check():
+    """The anti-alias filter is a Butterworth of the stated order and cutoff, started settled: a constant input
+    passes unchanged from the first sample, the gain at the cutoff is 1/√2 (any order) and at twice the cutoff
+    1/√(1 + 2^(2n)) (closed form |H(jω)|² = 1/(1 + (ω/ω_c)^(2n))); a cutoff at the input Nyquist frequency is
+    refused naming the field."""
+    from pipeline.errors import ParameterError
+    from pipeline.sensor.errormodel import check_model
+
+    rate = 1000.0
+    t = np.arange(int(20 * rate)) / rate
+    constant = np.tile([0.3, -0.2, 9.81, 0.01, 0.02, -0.03], (t.size, 1))
+    model = SensorModelParams(enabled=True, anti_alias_hz=10.0, anti_alias_order=3)
+    np.testing.assert_allclose(simulate_sensor(t, constant, model).specific_force, constant[:, :3], atol=1e-9)
+    tail = t > 10.0
+    for frequency, gain in ((10.0, 1 / math.sqrt(2)), (20.0, 1 / math.sqrt(1 + 2.0**6))):
+        ideal = np.zeros((t.size, 6))
+        ideal[:, 3] = np.sin(2 * np.pi * frequency * t)
+        out = simulate_sensor(t, ideal, model).angular_rate[tail, 0]
+        # the digital filter is designed on the bilinear transform's prewarped cutoff: a few ‰ from analogue here
+        assert math.sqrt(2.0) * out.std() == pytest.approx(gain, rel=0.01)
+    check_model(dataclasses.replace(model, anti_alias_hz=499.0), rate)
+    with pytest.raises(ParameterError, match=r"sensor\.anti_alias_hz.*500 Hz"):
+        check_model(dataclasses.replace(model, anti_alias_hz=500.0), rate)
+
+
+def test_coarse_time_alignment_alone_finds_offset_and_clock_rate_past_a_rest():
+    """The correlation stage alone (before the Gauss–Newton refinement that ``analyse`` adds), on the known run
+    sampled exactly at t = 3.2 s + τ/(1 + 150 ppm), the recording starting in the run's 20 s rest: the offset within
+    2 ms (a tenth of the 20 ms correlation grid) and the clock rate within 60 ppm (1 ms over the 73 s between the
+    first and last window centres is 14 ppm). Before the flat-window check the rest window's correlation was
+    rounding noise (peak 1.2e16) and gave 0.11 s and −1778 ppm."""
+    from pipeline.sensor.alignment import estimate_time_alignment
+
+    t, x = known_run(duration=90.0, rest=20.0)
+    tau = np.arange(int(84 * RATE)) / RATE
+    run_time = OFFSET + tau / (1.0 + PPM * 1e-6)
+    y = np.column_stack([np.interp(run_time, t, x[:, i]) for i in range(6)])
+    time = estimate_time_alignment(tau, y, t, x)
+    assert time.drift_observable and len(time.windows) == 8
+    assert abs(time.offset - OFFSET) < 2e-3
+    assert abs(time.clock_ppm - PPM) < 60.0
+    assert all(c <= 1.0 + 1e-9 for _, _, c in time.windows)  # Pearson coefficients
+    assert time.windows[0][2] < 0.5 and all(c > 0.99 for _, _, c in time.windows[1:])  # the rest cannot match
+    np.testing.assert_allclose(time.run_time(tau[[0, -1]]), [time.offset, time.offset + tau[-1] / (1 + time.clock_ppm
+                                                                                                    * 1e-6)])
+
+
+def test_time_refinement_is_exact_in_one_step_on_a_linear_prediction():
+    """On a prediction linear in time, x(t) = c·t + d, the Gauss–Newton step y − x(t) ≈ ẋ·(d₀ + d₁τ) is exact:
+    from offset 3.25 s and 0 ppm it lands on 3.2 s and 150 ppm (any channel weights); with the drift not
+    observable the clock rate stays at 0 ppm and only the offset moves (exact when the truth is 0 ppm)."""
+    from pipeline.sensor.alignment import TimeAlignment, refine_time_alignment
+
+    pred_t = np.arange(0.0, 100.0, 0.01)
+    slopes = np.array([0.1, -0.2, 0.05, 0.01, 0.02, -0.03])
+    pred = pred_t[:, None] * slopes + np.arange(6.0)
+    tau = np.arange(0.0, 80.0, 0.05)
+    weights = np.arange(1.0, 7.0)
+
+    def measured(offset, ppm):
+        return (offset + tau / (1.0 + ppm * 1e-6))[:, None] * slopes + np.arange(6.0)
+
+    start = TimeAlignment(3.25, 0.0, 0.9, (), True)
+    refined = refine_time_alignment(start, tau, measured(OFFSET, PPM), pred_t, pred, weights)
+    assert refined.offset == pytest.approx(OFFSET, abs=1e-9)
+    assert refined.clock_ppm == pytest.approx(PPM, abs=1e-4)
+    assert (refined.peak_correlation, refined.drift_observable) == (0.9, True)
+    fixed = refine_time_alignment(TimeAlignment(3.25, 0.0, 0.9, (), False), tau, measured(OFFSET, 0.0), pred_t,
+                                  pred, weights)
+    assert fixed.offset == pytest.approx(OFFSET, abs=1e-9) and fixed.clock_ppm == 0.0
+
+
+def test_correlation_peak_is_the_vertex_of_the_parabola_through_its_neighbours():
+    from pipeline.sensor.alignment import _peak
+
+    k = np.arange(10.0)
+    assert _peak(-((k - 3.3) ** 2)) == pytest.approx((3.3, -0.09))  # a parabola: its vertex exactly
+    assert _peak(-((k - 6.8) ** 2)) == pytest.approx((6.8, -0.04))
+    assert _peak(k) == (9.0, 9.0)  # at the end: no neighbour on one side, the index itself
+    assert _peak(-k) == (0.0, 0.0)
+
+
+def test_initial_rotation_from_gravity_at_rest_and_rate_vectors_is_exact_on_exact_vectors():
+    """y = Rᵀ·x exactly: Wahba's solution is R itself, whether from gravity at rest and the rates above the
+    threshold, or (no rest, every rate below the threshold) from all the force and rate vectors."""
+    from pipeline.sensor.alignment import initial_rotation
+
+    truth = Rotation.from_euler("xyz", MOUNT).as_matrix()
+    t, x = known_run(duration=40.0, rest=10.0)
+    rest = t < 10.0
+
+    def in_sensor_axes(values):  # rows: y = Rᵀ x for both triads
+        return np.hstack([values[:, :3] @ truth, values[:, 3:] @ truth])
+
+    np.testing.assert_allclose(initial_rotation(x, in_sensor_axes(x), rest), truth, atol=1e-9)
+    slow = x[~rest].copy()
+    slow[:, 3:] *= 0.01 / np.abs(slow[:, 3:]).max()  # every rate below the 0.02 rad/s threshold
+    no_rest = np.zeros(len(slow), bool)
+    np.testing.assert_allclose(initial_rotation(slow, in_sensor_axes(slow), no_rest), truth, atol=1e-9)
+    # with a rest, only gravity there and the rate vectors count: forces while moving (here spoilt, as a lever arm
+    # or a bad prediction would) do not move the answer
+    spoilt = in_sensor_axes(x)
+    spoilt[~rest, :3] += np.random.default_rng(3).normal(0.0, 2.0, (np.count_nonzero(~rest), 3))
+    np.testing.assert_allclose(initial_rotation(x, spoilt, rest), truth, atol=1e-9)
+
+
+def _exact_sensor_errors():
+    """A, b per triad and R (sensor → S) with every term non-zero, for the noise-free estimation tests. The A are
+    symmetric: a skew part common to both would be a rotation, which the estimate carries in R by convention."""
+    rotation = Rotation.from_euler("xyz", MOUNT).as_matrix()
+    accel = np.eye(3) + np.array([[0.01, 0.002, -0.001], [0.002, -0.008, 0.0015], [-0.001, 0.0015, 0.012]])
+    gyro = np.eye(3) + np.array([[-0.01, 0.001, 0.002], [0.001, 0.007, -0.001], [0.002, -0.001, 0.009]])
+    return rotation, {"accel": (accel, np.array([0.05, -0.03, 0.08])), "gyro": (gyro, np.array([4e-3, -2e-3, 3e-3]))}
+
+
+def test_error_estimate_is_exact_on_a_noise_free_recording_and_its_correction_inverts_it():
+    """y = A·Rᵀ·x + b exactly (no noise) on the well-excited known run: the least squares and Wahba iterations
+    land on R, A and b to rounding level, the residual is ~0, and ``corrected_in_s`` maps y back onto x."""
+    from pipeline.sensor.estimation import corrected_in_s, estimate_errors
+
+    rotation, errors = _exact_sensor_errors()
+    t, x = known_run(duration=60.0, rest=12.0)
+    y = np.hstack([x[:, cols] @ (rotation @ errors[name][0].T) + errors[name][1]
+                   for name, cols in (("accel", slice(0, 3)), ("gyro", slice(3, 6)))])
+    estimate = estimate_errors(x, y, 500.0, np.eye(3), max_iterations=30, tolerance_rad=1e-12)
+    np.testing.assert_allclose(estimate.rotation, rotation, atol=1e-8)
+    for name, (matrix, bias) in errors.items():
+        triad = estimate.triad(name)
+        np.testing.assert_allclose(triad.matrix, matrix, atol=1e-8)
+        np.testing.assert_allclose(triad.bias, bias, atol=1e-8)
+        np.testing.assert_allclose(triad.scale_factor, np.diag(matrix) - 1.0, atol=1e-8)
+        np.testing.assert_allclose(triad.cross_axis, matrix - np.diag(np.diag(matrix)), atol=1e-8)
+        assert triad.residual_rms.max() < 1e-8
+        np.testing.assert_allclose(triad.peak_abs, np.abs(y[:, 0:3] if name == "accel" else y[:, 3:6]).max(axis=0))
+    assert estimate.rotation_observable
+    np.testing.assert_allclose(corrected_in_s(y, estimate), x, atol=1e-7)
+
+
+def test_residual_band_rms_and_white_floor_of_a_spectrum_by_hand():
+    """Flat PSD S on bins of 0.05 Hz: band RMS = √(S·(bins in band)·df) for (0, 0.1], (0.1, 1], (1, 10],
+    (10, Nyquist] (2, 18, 180, 800 bins); the white floor is √(S̄/2) over 0.25–0.45 f_s only."""
+    from pipeline.sensor.estimation import _band_rms, _white_floor
+
+    frequency = np.arange(1001) * 0.05  # 0 … 50 Hz: f_s = 100 Hz
+    psd = np.full((frequency.size, 3), 2.0) * np.array([1.0, 4.0, 9.0])
+    expected = np.sqrt(np.array([2, 18, 180, 800])[:, None] * 0.05 * 2.0) * np.array([1.0, 2.0, 3.0])
+    np.testing.assert_allclose(_band_rms(frequency, psd), expected, rtol=1e-12)
+    floor = np.full((frequency.size, 3), 100.0)
+    floor[(frequency >= 25.0) & (frequency <= 45.0)] = 8.0
+    np.testing.assert_allclose(_white_floor(frequency, floor, 100.0), 2.0, rtol=1e-12)
+
+
+def test_prediction_is_low_passed_only_when_sampled_faster_and_interpolated_linearly():
+    """The prediction at 500 Hz for a 400 Hz recording goes through a 6th-order Butterworth at 0.45·400 = 180 Hz,
+    zero phase: a 10 Hz sine passes, a 190 Hz one keeps |H|² = 1/(1 + (tan(π·190/500)/tan(π·180/500))¹²) (the
+    digital Butterworth's closed form, bilinear with a prewarped cutoff; filtfilt squares the gain);
+    at the recording's own rate it is untouched. ``prediction_at`` interpolates linearly, clamped."""
+    from pipeline.sensor.estimation import filtered_prediction, prediction_at
+
+    t = np.arange(5000) / 500.0
+    values = np.column_stack([np.sin(2 * np.pi * 10.0 * t), np.sin(2 * np.pi * 190.0 * t), *([np.zeros_like(t)] * 4)])
+    filtered = filtered_prediction(t, values, 400.0)
+    middle = slice(1000, 4000)
+    np.testing.assert_allclose(filtered[middle, 0], values[middle, 0], atol=1e-3)
+    gain = 1.0 / (1.0 + (math.tan(math.pi * 190 / 500) / math.tan(math.pi * 180 / 500)) ** 12)
+    assert filtered[middle, 1].std() / values[middle, 1].std() == pytest.approx(gain, rel=0.02)
+    assert filtered_prediction(t, values, 500.0) is values
+    ramp = np.column_stack([t * k for k in range(1, 7)])
+    np.testing.assert_allclose(prediction_at(t, ramp, np.array([-1.0, 0.0031, 5.0, 20.0])),
+                               np.outer([0.0, 0.0031, 5.0, t[-1]], np.arange(1, 7)), atol=1e-12)
+
+
+def test_datasheet_files_read_or_refused_in_one_line_and_the_preset_model_carries_its_figures(tmp_path):
+    """A user datasheet JSON (BOM allowed) is read; a missing file, invalid JSON (line and column named) and a
+    file that is not text each get their own one-line refusal; presets are case-insensitive; the model of a preset
+    copies its noise density, bias instability and range, with an LSB of full scale / 2¹⁵ for the 16-bit
+    ASM330LHH only, and nothing else (bias, scale, mounting zero)."""
+    sheet = tmp_path / "mine.json"
+    sheet.write_text('\ufeff{"name": "mine", "gyro": {"noise_density": 1e-4}}', encoding="utf-8")
+    assert load_datasheet(sheet).gyro.noise_density == 1e-4
+    assert load_datasheet("MTI-G-710") is PRESETS["mti-g-710"]
+    with pytest.raises(InputError, match="datasheet file not found"):
+        load_datasheet(tmp_path / "none.json")
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"name": "x",\n "gyro": }')
+    with pytest.raises(InputError, match=r"not valid JSON \(line 2, column 10: "):
+        load_datasheet(broken)
+    binary = tmp_path / "binary.json"
+    binary.write_bytes(b"\xff\xfe\x00\x81")
+    with pytest.raises(InputError, match=r"cannot be read \(UnicodeDecodeError\); is it a JSON text file"):
+        load_datasheet(binary)
+    for name in ("mti-g-710", "asm330lhh"):
+        sheet = PRESETS[name]
+        model = sensor_model_preset(name, seed=4, output_rate=200.0)
+        assert (model.enabled, model.seed, model.output_rate) == (True, 4, 200.0)
+        for sensor in ("accel", "gyro"):
+            spec, triad = getattr(sheet, sensor), getattr(model, sensor)
+            assert triad.noise_density == (spec.noise_density or 0.0)
+            assert triad.bias_instability == (spec.bias_instability or 0.0) and triad.range == spec.range
+            assert triad.lsb == (spec.range / 2**15 if name == "asm330lhh" else 0.0)
+            assert triad.bias == (0.0, 0.0, 0.0) and triad.scale_factor == (0.0, 0.0, 0.0)
+        assert model.mount_rpy == (0.0, 0.0, 0.0)
+
+
+def test_identifiability_gate_by_hand():
+    """An estimate is identified when its 1σ error is ≤ 20 % of max(|value|, datasheet figure) or below the floor
+    (1e-3 m/s² for an accelerometer bias, 1e-3 for A's terms); an infinite error never is. The report replaces
+    what is not identified by "not identifiable" and keeps the masks."""
+    from pipeline.sensor.analysis import NOT_IDENTIFIABLE, gated_errors_dict, identifiability
+    from pipeline.sensor.datasheets import Datasheet, TriadSpec
+    from pipeline.sensor.estimation import BANDS_HZ, TriadErrors
+
+    matrix = np.eye(3) + np.array([[0.02, 0.01, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    matrix_stderr = np.array([[0.004, 0.0021, 0.0009], [0.0011, np.inf, 0.0], [0.0, 0.0, 0.0]])
+    triad = TriadErrors("accel", np.array([0.05, 0.001, 0.0]), np.array([0.01, 0.0011, np.inf]), matrix,
+                        matrix_stderr, np.zeros(3), np.zeros((len(BANDS_HZ), 3)), np.zeros(3), np.zeros(0),
+                        np.zeros((0, 3)), np.zeros(3))
+    masks = identifiability(triad)
+    # bias: 0.01 ≤ 0.2·0.05; 0.0011 > max(0.2·0.001, 1e-3); inf
+    assert masks["bias"].tolist() == [True, False, False]
+    assert all(mask.dtype == bool for mask in masks.values())  # boolean masks (the report writes true/false)
+    # A: 0.004 ≤ 0.2·0.02; 0.0021 > max(0.2·0.01, 1e-3) = 0.002; 0.0009 ≤ floor; 0.0011 > floor; inf
+    expected = [[True, False, True], [False, False, True], [True, True, True]]
+    assert masks["matrix"].tolist() == expected
+    assert masks["scale_factor_error"].tolist() == [True, False, True]
+    assert masks["cross_axis_rad"].tolist() == [[True, False, True], [False, True, True], [True, True, True]]
+    sheet = Datasheet(name="s", accel=TriadSpec(bias=0.01, cross_axis=0.011))  # the datasheet sets the size
+    with_sheet = identifiability(triad, sheet)
+    assert with_sheet["bias"].tolist() == [True, True, False]  # 0.0011 ≤ 0.2·0.01
+    assert with_sheet["matrix"][0, 1] and with_sheet["matrix"][1, 0]  # 0.0021, 0.0011 ≤ 0.2·0.011
+    assert not with_sheet["matrix"][1, 1]  # an infinite error stays unidentified
+    report = gated_errors_dict(triad)
+    assert report["bias"] == [0.05, NOT_IDENTIFIABLE, NOT_IDENTIFIABLE]
+    assert report["scale_factor_error"][1] == NOT_IDENTIFIABLE
+    assert report["scale_factor_error"][0] == pytest.approx(0.02)
+    assert report["identifiable"]["bias"] == [True, False, False]
+    assert "1σ standard error ≤ 20 %" in report["identifiability_test"] and "0.001 m/s²" in report[
+        "identifiability_test"]
+
+
+def test_report_allan_plots_carry_the_datasheet_lines_by_their_closed_forms(round_trip, monkeypatch):
+    """The Allan plot of each sensor draws the datasheet's white-noise line N/√τ, bias-instability floor 0.664·B
+    and random-walk line K·√(τ/3) (IEEE Std 952 Annex C) over the curve's τ range; the series handed to the plot
+    are checked against those closed forms."""
+    from pipeline.sensor import report
+
+    plots = []
+    real = report._svg_plot
+    monkeypatch.setattr(report, "_svg_plot", lambda series, **kw: plots.append((series, kw)) or real(series, **kw))
+    report.report_html(round_trip)
+    allan = {kw["title"].split(":")[0]: series for series, kw in plots if "Allan" in kw["title"]}
+    assert set(allan) == {"accel", "gyro"}
+    for name, series in allan.items():
+        spec = getattr(round_trip.datasheet, name)
+        lines = {label: (tau, y) for tau, y, label, _ in series if label.startswith("datasheet")}
+        tau, white = lines["datasheet N/√τ"]
+        curve_tau = round_trip.allan[name][0].tau
+        assert tau[0] == pytest.approx(curve_tau[0]) and tau[-1] == pytest.approx(curve_tau[-1]) and tau.size == 30
+        np.testing.assert_allclose(white, spec.noise_density / np.sqrt(tau), rtol=1e-12)
+        if spec.bias_instability:
+            np.testing.assert_allclose(lines["datasheet 0.664·B"][1], 0.664 * spec.bias_instability, rtol=1e-12)
+        if spec.random_walk:
+            np.testing.assert_allclose(lines["datasheet K√(τ/3)"][1], spec.random_walk * np.sqrt(tau / 3), rtol=1e-12)
+        assert sum(label.startswith("datasheet") for *_, label, _ in series) == 1 + bool(spec.bias_instability) \
+            + bool(spec.random_walk)
+
+
+def test_window_correlation_cannot_match_a_rest_in_the_target():
+    """Normalised correlation of a segment along a target that rests (constant) for its first 400 samples and then
+    holds the segment at 500: the peak is there at 1 (Pearson), and over the rest the target's energy is floored
+    at 1 % of the segment's, so rounding noise over a zero variance cannot win (values stay ≤ 1)."""
+    from pipeline.sensor.alignment import _normalised_valid
+
+    rng = np.random.default_rng(8)
+    segment = np.column_stack([np.sin(np.linspace(0, 6 * np.pi, 200)) + 0.3 * rng.standard_normal(200),
+                               np.cos(np.linspace(0, 4 * np.pi, 200))])
+    target = np.vstack([np.full((400, 2), [3.0, -2.0]), rng.standard_normal((100, 2)), segment,
+                        rng.standard_normal((100, 2))])
+    values = _normalised_valid(target, segment)
+    assert int(np.argmax(values)) == 500 and values[500] == pytest.approx(1.0, abs=1e-9)
+    assert np.all(values <= 1.0 + 1e-9) and np.all(np.abs(values[:200]) < 1e-6)
+
+
+def test_recording_budget_counts_samples_on_the_finer_of_its_grid_and_100_hz():
+    """span·max(rate, 100 Hz) samples against the budget, stated with that rate: a 50 Hz recording spanning 10⁸ s
+    is 10¹⁰ samples at 100 Hz, a 400 Hz one 4·10¹⁰ at 400 Hz; a span within the budget passes; a rate outside the
+    accepted range is refused naming it."""
+    from pipeline.limits import MAX_INPUT_SAMPLES
+    from pipeline.sensor.recording import RATE_RANGE_HZ, check_recording_budget
+
+    with pytest.raises(InputError, match=r"^rec: the recording spans 1e\+08 s, 1e\+10 samples at 100 Hz, above "):
+        check_recording_budget("rec", 1e8, 50.0)
+    with pytest.raises(InputError, match=r"^rec: the recording spans 1e\+08 s, 4e\+10 samples at 400 Hz, above "):
+        check_recording_budget("rec", 1e8, 400.0)
+    check_recording_budget("rec", MAX_INPUT_SAMPLES / 100.0, 50.0)  # exactly the budget
+    with pytest.raises(InputError, match="above the memory budget"):
+        check_recording_budget("rec", MAX_INPUT_SAMPLES / 100.0 + 1.0, 50.0)
+    low, high = RATE_RANGE_HZ
+    check_recording_budget("rec", 10.0, low)
+    check_recording_budget("rec", 10.0, high)
+    for rate in (0.99 * low, 1.01 * high, float("nan")):
+        with pytest.raises(InputError, match=r"^rec: the time stamps give a sample rate of .* Hz, outside "):
+            check_recording_budget("rec", 10.0, rate)
+
+
+def test_sample_time_fine_wraps_only_from_below_the_wrap_point():
+    """A backward SampleTimeFine step is a wrap of 2³² ticks or of one day (864·10⁶ ticks) only if the tick before it
+    lies below that wrap point and undoing the wrap gives a forward step of at most 10 s: 863 999 990 → 40 is a day
+    wrap (50 ticks), 2³² − 10 → 40 a 2³² wrap (50 ticks); 900 000 000 → 36 000 050 would also be 50 ticks after a
+    day wrap, but a clock that wraps daily never reads 900 000 000: refused with its line."""
+    from pipeline.sensor.recording import _unwrap_sample_time_fine
+
+    lines = np.array([7, 8])
+    np.testing.assert_array_equal(_unwrap_sample_time_fine(np.array([863_999_990.0, 40.0]), "f", lines), [0, 50])
+    np.testing.assert_array_equal(_unwrap_sample_time_fine(np.array([2.0**32 - 10, 40.0]), "f", lines), [0, 50])
+    with pytest.raises(InputError, match=r"^f: line 8, column 'SampleTimeFine': time goes back from 900000000 to "
+                                         r"36000050 ticks \(not a clock wrap\)"):
+        _unwrap_sample_time_fine(np.array([900_000_000.0, 36_000_050.0]), "f", lines)
+    with pytest.raises(InputError, match="time repeats from 5 to 5 ticks"):
+        _unwrap_sample_time_fine(np.array([5.0, 5.0]), "f", lines)
