@@ -204,9 +204,12 @@ class AnalysisView:
                 self._channel_labels[index] = labels
             self._channel_data.append(data)
             signals = tuple(c for k, c in enumerate(data) if k != ERROR_COLUMN)
-            scales = panels.scales_config(plots.y_range(signals))  # the cursor column is NaN but at one sample
-            scales["err"] = {"auto": False, "range": plots.y_range((data[0], data[ERROR_COLUMN]))}
-            handle.scales = scales
+            # fixed ranges (the cursor column is NaN but at one sample), kept while the new traces fit them
+            scales = panels.scales_config(panels.steady_range(panels.shown_y_range(handle), plots.y_range(signals)))
+            error_range = plots.y_range((data[0], data[ERROR_COLUMN]))
+            scales["err"] = {"auto": False, "range": panels.steady_range(panels.shown_y_range(handle, "err"),
+                                                                          error_range)}
+            panels.assign_changed(handle, scales=scales)
             handle.data = plots.with_cursor(data, cursor)
         self._cursor_shown = (cursor, time.perf_counter())
         self.show_bode(result.params.accel_washout)
@@ -226,19 +229,21 @@ class AnalysisView:
             self._psd_labels = labels
         positive = np.concatenate([c[c > 0] for c in data[1:]] or [np.ones(1)])
         y_range = (float(positive.min()), 2.0 * float(positive.max()))
-        self.psd_plot.scales = {"x": {"time": False, "distr": 3}, "y": {"distr": 3, "auto": False, "range": y_range}}
+        panels.assign_changed(self.psd_plot, scales={"x": {"time": False, "distr": 3},
+                                                     "y": {"distr": 3, "auto": False, "range": y_range}})
         self.psd_plot.data = data
         robot = result.robot
         names = robot.joint_names
         q, dq, ddq = rig_plots.judged_joints(result)  # the command sent to the robot: what the verdict judges
         data, labels = plots.joint_position_data(t, q, robot.q_min, robot.q_max, names)
-        self.joint_pos_plot.series = panels.series_config(labels, dashed=("upper limit", "lower limit"))
+        panels.assign_changed(self.joint_pos_plot,
+                              series=panels.series_config(labels, dashed=("upper limit", "lower limit")))
         self.joint_pos_plot.data = data
         data, labels = plots.joint_speed_data(t, dq, robot.v_max, names)
-        self.joint_speed_plot.series = panels.series_config(labels, dashed=("limit",))
+        panels.assign_changed(self.joint_speed_plot, series=panels.series_config(labels, dashed=("limit",)))
         self.joint_speed_plot.data = data
         data, labels = plots.joint_acceleration_data(t, ddq, robot.a_max, names)
-        self.joint_accel_plot.series = panels.series_config(labels, dashed=("limit",))
+        panels.assign_changed(self.joint_accel_plot, series=panels.series_config(labels, dashed=("limit",)))
         self.joint_accel_plot.data = data
         self.rig_plots.update(result)
 
@@ -249,7 +254,9 @@ class AnalysisView:
         self._bode_shown = washout
         (magnitude, _), (phase, _) = plots.bode_data(washout)
         for handle, data in ((self.bode_mag, magnitude), (self.bode_phase, phase)):
-            handle.scales = panels.scales_config(plots.y_range(data, slice(1, -1)), log_x=True)  # markers: NaN
+            wanted = plots.y_range(data, slice(1, -1))  # the cutoff markers are NaN but at the cutoffs
+            panels.assign_changed(handle, scales=panels.scales_config(
+                panels.steady_range(panels.shown_y_range(handle), wanted), log_x=True))
             handle.data = data
 
     def move_cursor(self, t: float, playing: bool) -> None:

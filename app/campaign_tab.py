@@ -211,6 +211,7 @@ class CampaignTab:
         with gui.add_folder("Trials"):
             self.parameter = gui.add_dropdown("x axis parameter", ("(start a tune)",),
                                               hint="which tuned parameter the scatter's x axis shows")
+            self.parameter_md = gui.add_markdown("")  # a refused pick, in words next to the dropdown
             self.scatter = gui.add_uplot(
                 (np.array([0.0, 1.0]),) + tuple(np.full(2, np.nan) for _ in range(3)),
                 self._series(), title="trials: objective vs parameter", height=260,
@@ -288,12 +289,15 @@ class CampaignTab:
         return why
 
     def _on_parameter(self, client: viser.ClientHandle | None) -> None:
+        """A refused pick keeps the last valid parameter, with the refusal next to the dropdown (issue 19 item 4;
+        it used to jump to the first option)."""
         if self.app.syncing:
             return
+        with self.app.quiet():  # putting the last valid value back is not a user's pick
+            why = self.app.guard.enforce(self.parameter)
         with self.app.lock:
-            why = self._check(self.parameter)
+            self.parameter_md.content = "" if why is None else f"**Not applied**: {html.escape(why)}"
             if why is not None:
-                self.parameter.value = self.parameter.options[0]
                 self.app.notify("Value refused", why, "red", client)
                 return
             self._draw()

@@ -342,6 +342,37 @@ def scales_config(y_range: tuple[float, float] | None = None, *, log_x: bool = F
     return scales
 
 
+def steady_range(shown: tuple[float, float] | None, wanted: tuple[float, float],
+                 fill: float = 0.5) -> tuple[float, float]:
+    """The y range to draw: the one ``shown`` while ``wanted`` (the new data's, padded) lies inside it and spans at
+    least ``fill`` of it, else ``wanted``. A range that moves with every small change makes the page rebuild the
+    chart (issue 19 item 2: a changed ``scales`` option is a new uPlot in viser's client, an unchanged one is only
+    new data); a trace that outgrows its range, or shrinks to under half of it, still gets a new one."""
+    if shown is None:
+        return wanted
+    low, high = shown
+    if low <= wanted[0] and wanted[1] <= high and wanted[1] - wanted[0] >= fill * (high - low):
+        return shown
+    return wanted
+
+
+def shown_y_range(handle: viser.GuiUplotHandle, scale: str = "y") -> tuple[float, float] | None:
+    """The fixed range of ``scale`` that ``handle`` shows now (None if it has none)."""
+    scales = handle.scales or {}
+    config = scales.get(scale) or {}
+    found = config.get("range") if isinstance(config, dict) else None
+    return None if found is None else (float(found[0]), float(found[1]))
+
+
+def assign_changed(handle: viser.GuiUplotHandle, **options: Any) -> None:
+    """Set a chart's options (``series``, ``scales``, ``axes``…) only where they differ from what it shows: viser
+    re-sends an unhashable option (a dict) on every assignment, equal or not, and the page rebuilds the chart for
+    each (issue 19 item 2)."""
+    for name, value in options.items():
+        if getattr(handle, name) != value:
+            setattr(handle, name, value)
+
+
 def axes_config(x_label: str, y_label: str) -> tuple[viser.uplot.Axis, viser.uplot.Axis]:
     """x and y axes with their titles (units in the titles)."""
     return (viser.uplot.Axis(label=x_label), viser.uplot.Axis(label=y_label, size=60))

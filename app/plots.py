@@ -14,8 +14,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from pipeline.evaluation.metrics import CHANNELS
-from pipeline.washout.filters import evaluate_tf
-from pipeline.washout.modes import AccelWashoutParams, accel_path_tf, drift_tf, tilt_tf, translation_tf
+from pipeline.washout.filters import evaluate_tf, filter_tf
+from pipeline.washout.modes import AccelWashoutParams, drift_tf, translation_highpass_tf
 
 MAX_POINTS = 4000
 """Points per series after decimation (two per bin: the bin's minimum and maximum)."""
@@ -84,18 +84,22 @@ BODE_LABELS = (
 
 
 def bode_responses(params: AccelWashoutParams, hz: np.ndarray = BODE_HZ) -> list[np.ndarray]:
-    """Complex responses of every block and of the whole accel-mode path, in the order of :data:`BODE_LABELS`."""
-    systems = [
-        translation_tf(params, "x"),
-        translation_tf(params, "y"),
-        translation_tf(params, "z"),
-        tilt_tf(params, "x"),
-        tilt_tf(params, "y"),
-        drift_tf(params),
-        accel_path_tf(params, "x"),
-        accel_path_tf(params, "y"),
-    ]
-    return [evaluate_tf(system, hz) for system in systems]
+    """Complex responses of every block and of the whole accel-mode path, in the order of :data:`BODE_LABELS`.
+
+    Composed from the blocks' own responses on the grid, not by transfer-function algebra (issue 19 item 2: the
+    python-control products and sums of :func:`~pipeline.washout.modes.translation_tf`, ``tilt_tf`` and
+    ``accel_path_tf`` cost ~60 ms a washout set, the Bode's whole budget): translation K·HP·HPd is the product of
+    the high-pass's and the drift compensator's responses; the complementary tilt 1 − K·HP·HPd (``tilt_tf``'s
+    (den − num)/den); the classical tilt K_t·LP; the path translation + tilt (``accel_path_tf``).
+    ``tests/test_bode_fast.py`` checks them against the pipeline's transfer functions."""
+    drift = evaluate_tf(drift_tf(params), hz)
+    translation = {axis: evaluate_tf(translation_highpass_tf(params, axis), hz) * drift for axis in "xyz"}
+    if params.split == "complementary":
+        tilt = {axis: 1.0 - translation[axis] for axis in "xy"}
+    else:
+        tilt = {axis: evaluate_tf(filter_tf(getattr(params, f"tilt_{axis}"), "lowpass"), hz) for axis in "xy"}
+    return [translation["x"], translation["y"], translation["z"], tilt["x"], tilt["y"], drift,
+            translation["x"] + tilt["x"], translation["y"] + tilt["y"]]
 
 
 def block_cutoffs(params: AccelWashoutParams) -> tuple[float, ...]:
@@ -111,7 +115,7 @@ def bode_data(params: AccelWashoutParams, hz: np.ndarray = BODE_HZ) -> tuple[Plo
     cutoffs are added to the frequency grid so the dots sit exactly on them).
 
     On the default grid the result is cached by the (frozen, hashable) parameters: the transfer-function algebra
-    costs ~40 ms, and a control dragged back and forth revisits the same sets."""
+    costs a few ms (:func:`bode_responses`), and a control dragged back and forth revisits the same sets."""
     if hz is BODE_HZ:
         return _bode_data_on_default_grid(params)
     return _bode_data(params, hz)

@@ -346,6 +346,6 @@ class RigPlots:
                                        f"{pre}, and the chain the sensor sees (0 dB / 0° = followed exactly).")
         self.bode_mag.visible = self.bode_phase.visible = True
         for handle, data in ((self.bode_mag, gain), (self.bode_phase, phase)):
-            handle.series = panels.series_config(labels)
-            handle.scales = panels.scales_config(y_range(data), log_x=True)
+            panels.assign_changed(handle, series=panels.series_config(labels), scales=panels.scales_config(
+                panels.steady_range(panels.shown_y_range(handle), y_range(data)), log_x=True))
             handle.data = data

@@ -222,8 +222,8 @@ class Workbench:
                 self._show_error(plain_message(str(exc), self.tune.bindings), client)
                 return False
             self.error = None
+            self.analysis.show_bode(params.accel_washout)  # analytic: sent first, before the recompute starts
             self.worker.submit((params, self.tune.window()))
-            self.analysis.show_bode(params.accel_washout)  # analytic: shown now, not after the recompute
             self._refresh_verdict()
             return True
 

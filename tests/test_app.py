@@ -641,6 +641,15 @@ def test_campaign_tab_tune_scatter_load_best_and_save(campaign_app: Workbench) -
     assert trial0[parameter.name] == 0.8 and np.nanmax(default) == pytest.approx(100.0 * trial0["objective"])
     best = min((r for r in rows if r["state"] == "feasible"), key=lambda r: r["objective"])
     assert f"{100 * best['objective']:.3g}" in tab.progress_md.content.replace(",", "")
+    second = tab.parameter.options[1]  # issue 19 item 4: a refused pick keeps the last valid one, said beside it
+    tab.parameter.value = second
+    assert tab.parameter_md.content == ""
+    tab.parameter._impl.value = "no such parameter"  # what a client could send
+    tab._on_parameter(None)
+    assert tab.parameter.value == second and "Not applied" in tab.parameter_md.content
+    assert "is not one of its options" in tab.parameter_md.content
+    tab.parameter.value = tab.parameter.options[0]
+    assert tab.parameter_md.content == ""
     before = app.results
     assert tab.load_best()
     assert app.wait(60) and app.results > before and app.error is None
