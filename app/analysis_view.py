@@ -187,6 +187,14 @@ class AnalysisView:
 
     def show(self, result: Result) -> None:
         """Every plot from ``result`` (caller holds ``server.atomic()``)."""
+        self.show_signals(result)
+        self._show_analysis(result)
+
+    def show_signals(self, result: Result, preview: bool = False) -> None:
+        """The six signal plots only (the coarse pass's ``preview``, issue 19 item 2: the folded Bode, spectra, joint
+        and torque plots keep the last whole result until the next one, rather than being drawn twice per change).
+        A preview's y ranges only grow (its seconds are a part of the run the whole result will show)."""
+        fill = 0.0 if preview else 0.5
         self._shown = result
         units = self.shell.units.choice
         t = result.clik.t
@@ -205,13 +213,19 @@ class AnalysisView:
             self._channel_data.append(data)
             signals = tuple(c for k, c in enumerate(data) if k != ERROR_COLUMN)
             # fixed ranges (the cursor column is NaN but at one sample), kept while the new traces fit them
-            scales = panels.scales_config(panels.steady_range(panels.shown_y_range(handle), plots.y_range(signals)))
+            scales = panels.scales_config(panels.steady_range(panels.shown_y_range(handle), plots.y_range(signals),
+                                                              fill))
             error_range = plots.y_range((data[0], data[ERROR_COLUMN]))
             scales["err"] = {"auto": False, "range": panels.steady_range(panels.shown_y_range(handle, "err"),
-                                                                          error_range)}
+                                                                          error_range, fill)}
             panels.assign_changed(handle, scales=scales)
             handle.data = plots.with_cursor(data, cursor)
         self._cursor_shown = (cursor, time.perf_counter())
+
+    def _show_analysis(self, result: Result) -> None:
+        """Every plot but the signals: the filters' Bode, the measured gain, the spectra, joints, the rig's plots."""
+        units = self.shell.units.choice
+        t = result.clik.t
         self.show_bode(result.params.accel_washout)
         spectra = result.metrics.spectra
         judged = [CHANNELS.index(c) for c in MODE_CHANNELS[result.params.mode]]
@@ -228,7 +242,11 @@ class AnalysisView:
             self.psd_plot.series = panels.series_config(labels)
             self._psd_labels = labels
         positive = np.concatenate([c[c > 0] for c in data[1:]] or [np.ones(1)])
-        y_range = (float(positive.min()), 2.0 * float(positive.max()))
+        wanted = np.log10([float(positive.min()), 2.0 * float(positive.max())])  # kept in decades (a log axis)
+        shown = panels.shown_y_range(self.psd_plot)
+        decades = None if shown is None else (float(np.log10(shown[0])), float(np.log10(shown[1])))
+        kept = panels.steady_range(decades, (float(wanted[0]), float(wanted[1])), 0.7)
+        y_range = shown if shown is not None and kept == decades else (float(10.0 ** kept[0]), float(10.0 ** kept[1]))
         panels.assign_changed(self.psd_plot, scales={"x": {"time": False, "distr": 3},
                                                      "y": {"distr": 3, "auto": False, "range": y_range}})
         self.psd_plot.data = data

@@ -17,8 +17,10 @@ from pipeline.evaluation.metrics import CHANNELS
 from pipeline.washout.filters import evaluate_tf, filter_tf
 from pipeline.washout.modes import AccelWashoutParams, drift_tf, translation_highpass_tf
 
-MAX_POINTS = 4000
-"""Points per series after decimation (two per bin: the bin's minimum and maximum)."""
+MAX_POINTS = 2000
+"""Points per series after decimation (two per bin: the bin's minimum and maximum): two per pixel column of the
+widest time plot (the ~900 px drawing area of the 960 px analysis panel, ``app.analysis_view.ANALYSIS_WIDTH``), so
+every column keeps its extremes; 4000 sent twice the data for no visible difference (issue 19 item 2)."""
 
 BODE_HZ = np.logspace(-2.5, math.log10(50.0), 400)
 """Frequency grid of the Bode plots, Hz."""

@@ -251,7 +251,7 @@ class Workbench:
             self.worker.check()
             self.preview = (result, coarse, request[1])
             with self.server.atomic():
-                self.analysis.show(result)
+                self.analysis.show_signals(result, preview=True)
                 self._refresh_verdict()
 
     def _on_progress(self, stage: str, fraction: float) -> None:
@@ -315,10 +315,14 @@ class Workbench:
         self.error = self.refusal_text() if self.refused else None
         self.last_elapsed = elapsed
         stages = ", ".join(f"{k} {v:.2f}" for k, v in result.timings.items() if v > 0.005)
-        with self.server.atomic():
+        self.results += 1
+        with self.server.atomic():  # plots and verdict in one batch, before the 3-D view's (issue 19 item 2)
             self.analysis.show(result)
             self.results_view.show(result)
             self.history.show(result)
+            self.status.content = f"ready — result #{self.results}, last recompute {elapsed:.2f} s " \
+                                  f"({stages or 'cached'})"
+            self._refresh_verdict()
         self.view.show(result)
         self.tune.room_panel.show(result)
         self.program_panel.follow_robot()
@@ -326,9 +330,6 @@ class Workbench:
         self.playback.duration = duration
         self.results_view.set_duration(duration)
         self.playback.seek(min(self.playback.time, duration))
-        self.results += 1
-        self.status.content = f"ready — result #{self.results}, last recompute {elapsed:.2f} s ({stages or 'cached'})"
-        self._refresh_verdict()
 
     def _refresh_verdict(self) -> None:
         """The verdict line and the export buttons follow the parameters shown: an invalid or not yet computed

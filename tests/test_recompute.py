@@ -70,10 +70,10 @@ def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Workbench]:
 
 def test_preview_first_labelled_and_never_exported(app: Workbench) -> None:
     seen: list[dict[str, object]] = []
-    show = app.analysis.show
+    show = app.analysis.show_signals  # the preview draws the signal plots only
 
-    def spy(result) -> None:  # noqa: ANN001
-        show(result)
+    def spy(result, preview: bool = False) -> None:  # noqa: ANN001
+        show(result, preview)
         if app.preview is not None and app.preview[0] is result:  # the coarse pass being shown
             try:
                 app.current_result()
@@ -83,7 +83,7 @@ def test_preview_first_labelled_and_never_exported(app: Workbench) -> None:
             seen.append({"samples": result.clik.t.shape[0], "exportable": exportable,
                          "export_disabled": app.sessions.export_button.disabled})
 
-    app.analysis.show = spy
+    app.analysis.show_signals = spy
     cutoff = binding(app, *CUTOFF)
     cutoff.handle.value = 0.6
     assert app.wait(120)
@@ -113,9 +113,9 @@ def test_preview_text_while_the_whole_run_computes(app: Workbench) -> None:
 
 def test_a_newer_change_drops_the_older_preview(app: Workbench) -> None:
     shown: list[float] = []
-    show = app.analysis.show
-    app.analysis.show = lambda result: (shown.append(result.params.accel_washout.translation_x.cutoff_hz),
-                                        show(result))
+    show = app.analysis.show_signals  # drawn by the preview and by every whole result
+    app.analysis.show_signals = lambda result, preview=False: (
+        shown.append(result.params.accel_washout.translation_x.cutoff_hz), show(result, preview))
     cutoff = binding(app, *CUTOFF)
     coarse_run = app.recompute.coarse_pipeline.run
     calls = {"n": 0}
