@@ -1,6 +1,6 @@
 """Change → preview, verdict, plots and Bode in headless Chromium, ``braking`` 60 s (issue 19 item 2).
 
-    .venv/bin/python bench/bench_browser.py [--changes 10] [--duration 60] [--screenshot FILE]
+    .venv/bin/python bench/bench_browser.py [--changes 10] [--duration 60] [--screenshot FILE] [--profile]
 
 For each kind of control (translation-x cutoff, its order, the CLIK Kp gain, the rig's transport delay) the
 script types ``--changes`` new values into the box as a user does (select, type, a short pause, Enter) and
@@ -165,11 +165,115 @@ def measure(page, app, clock: ServerClock, label: str, values: list[str], nth: i
     return out
 
 
+REBUILT = """() => {
+    const rebuilt = [];
+    for (const point of Object.values((window.__viserTestpoints || {}).uplots || {})) {
+        if (!point.chart.__wwSeen) rebuilt.push((point.chart.root.querySelector('.u-title') || {}).innerText || '?');
+        point.chart.__wwSeen = 1;
+    }
+    return rebuilt;
+}"""
+"""Titles of the uPlot charts the page built since the last call (viser's client builds a new chart when a chart's
+options change, and only sets the data when the data alone change)."""
+TRACE_CATEGORIES = "devtools.timeline,disabled-by-default-devtools.timeline,v8.execute,blink,gpu,cc,viz"
+SPLIT = {
+    "scripting": ("FunctionCall", "EvaluateScript", "RunMicrotasks", "TimerFire", "FireAnimationFrame"),
+    "layout, style": ("Layout", "UpdateLayoutTree", "RecalculateStyles"),
+    "paint, composite": ("Paint", "PaintImage", "LayerTreeHost::DoUpdateLayers", "Commit", "UpdateLayer"),
+    "WebGL readback": ("GLES2::ReadPixels",),
+}
+"""Renderer main-thread trace events summed per kind (events nest: a kind's sum is its time, kinds overlap)."""
+
+
+def message_bytes(message) -> int:  # noqa: ANN001
+    """Bytes of one viser message as it goes on the wire (msgpack body + its arrays, before zstd)."""
+    import msgspec
+
+    buffers: list = []
+    return len(msgspec.msgpack.encode(message.as_serializable_dict(buffers))) + sum(b.nbytes for b in buffers)
+
+
+def traced(page, cdp, action) -> dict[str, float]:  # noqa: ANN001
+    """Run ``action()`` under a Chrome trace → milliseconds of the renderer main thread per :data:`SPLIT` kind."""
+    import json
+
+    done: list = []
+    cdp.on("Tracing.tracingComplete", done.append)
+    cdp.send("Tracing.start", {"categories": TRACE_CATEGORIES, "transferMode": "ReturnAsStream"})
+    action()
+    cdp.send("Tracing.end")
+    while not done:
+        page.wait_for_timeout(50)  # Playwright delivers CDP events while it runs a call, not during time.sleep
+    text, handle = "", done[-1]["stream"]
+    while True:
+        chunk = cdp.send("IO.read", {"handle": handle})
+        text += chunk["data"]
+        if chunk.get("eof"):
+            break
+    cdp.send("IO.close", {"handle": handle})
+    events = json.loads(text)
+    events = events["traceEvents"] if isinstance(events, dict) else events
+    main = {(e["pid"], e["tid"]) for e in events
+            if e.get("name") == "thread_name" and e.get("args", {}).get("name") == "CrRendererMain"}
+    busy: dict[str, float] = {}
+    for event in events:
+        if (event.get("pid"), event.get("tid")) in main and event.get("ph") == "X" and "dur" in event:
+            busy[event["name"]] = busy.get(event["name"], 0.0) + event["dur"] / 1000.0
+    split = {kind: sum(busy.get(name, 0.0) for name in names) for kind, names in SPLIT.items()}
+    split["all tasks"] = busy.get("RunTask", 0.0)
+    return split
+
+
+def profile(page, app, changes: list[tuple[str, str]]) -> None:  # noqa: ANN001
+    """Per change (issue 19 item 2, "find what the page spends its second on"): the messages the server queues for
+    it by kind and their bytes, the charts the page rebuilds, and the page's main thread split by kind (a trace)."""
+    import collections
+
+    server = app.server._websock_server  # noqa: SLF001 (viser's queue: the bench counts what it sends)
+    queue = server.queue_message
+    counts: collections.Counter = collections.Counter()
+    sizes: collections.Counter = collections.Counter()
+
+    def counted(message):  # noqa: ANN001, ANN202
+        kind = type(message).__name__
+        if kind == "GuiUpdateMessage":
+            kind = "GUI " + ",".join(sorted(message.updates))
+        counts[kind] += 1
+        sizes[kind] += message_bytes(message)
+        return queue(message)
+
+    server.queue_message = counted
+    cdp = page.context.new_cdp_session(page)
+    page.evaluate(REBUILT)
+    for label, value in changes:
+        assert app.wait(120)
+        page.wait_for_timeout(1000)
+        counts.clear()
+        sizes.clear()
+        target = app.results + 1
+
+        def change(label: str = label, value: str = value, target: int = target) -> None:
+            type_value(page, label, value)
+            wait_for_result(page, target, timeout_ms=120_000)
+            page.evaluate(TWO_FRAMES)
+
+        split = traced(page, cdp, change)
+        rebuilt = page.evaluate(REBUILT)
+        print(f"\n{label} → {value}: {sum(counts.values())} messages, {sum(sizes.values()) / 1e6:.2f} MB; "
+              f"{len(rebuilt)} charts rebuilt ({', '.join(r.split(' — ')[0].split(':')[0] for r in rebuilt)})")
+        print("  " + "; ".join(f"{k} ×{n} {sizes[k] / 1e3:.0f} kB" for k, n in counts.most_common(8)))
+        print("  page main thread (ms): " + ", ".join(f"{k} {v:.0f}" for k, v in split.items()))
+    server.queue_message = queue
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--changes", type=int, default=10)
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of braking (default 60)")
     parser.add_argument("--screenshot", help="save a screenshot of the analysis layout here")
+    parser.add_argument("--profile", action="store_true",
+                        help="instead of the timings: per change, the messages and bytes sent, the charts the page "
+                             "rebuilds and a trace of its main thread (scripting, layout, paint, WebGL readback)")
     args = parser.parse_args()
     defaults = ParameterSet()
     params = dataclasses.replace(
@@ -185,6 +289,10 @@ def main() -> None:
             page.get_by_text("Rig (real robot)").first.click()
             if args.screenshot:
                 page.screenshot(path=args.screenshot, timeout=180_000)
+            if args.profile:
+                profile(page, app, [("cutoff (Hz)", "0.6"), ("cutoff (Hz)", "1.0"), ("Kp position gain (1/s)", "90"),
+                                    ("transport delay (ms)", "25")])
+                return
             kinds = {
                 "cutoff": measure(page, app, clock, "cutoff (Hz)", ["0.6" if i % 2 == 0 else "1.0" for i in range(n)],
                                   bode=True),
