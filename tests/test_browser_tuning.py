@@ -62,14 +62,16 @@ def test_typed_numbers_are_computed_exactly_or_refused_in_words(tmp_path: Path) 
         assert cutoff_box(page).input_value() == "0.647"
         assert '"cutoff_hz": 0.647' in app.sessions.session_file("typed")[1].decode()
 
-        # "-0.5" is refused next to the box (every page), the last valid value stays computed
+        # "-0.5" is refused next to the box (every page), the last valid value stays computed; the second page,
+        # opened once here (a page load costs seconds), is the other browser of item 4 below too
+        other = page.context.browser.new_page()
+        other.set_default_timeout(120_000)
+        other.goto(page.url)
+        wait_for_result(other, app.results)
         done = app.results
         type_cutoff(page, "-0.5")  # leaving the box (Tab) commits too
         page.get_by_text("Translation x cutoff -0.5 Hz is outside 0.01–20 Hz").first.wait_for()
-        second = page.context.browser.new_page()
-        second.goto(page.url)
-        second.get_by_text("Translation x cutoff -0.5 Hz is outside 0.01–20 Hz").first.wait_for()  # item 4
-        second.close()
+        other.get_by_text("Translation x cutoff -0.5 Hz is outside 0.01–20 Hz").first.wait_for()  # item 4
         assert "NOT COMPUTED" in page.evaluate("() => document.body.innerText").split("Tune")[0]
         assert app.results == done and [cutoff_of(p) for p in submitted] == [0.647]
         assert app.state["accel_washout"]["translation_x"]["cutoff_hz"] == 0.647
@@ -132,9 +134,6 @@ def test_typed_numbers_are_computed_exactly_or_refused_in_words(tmp_path: Path) 
         page.get_by_role("tab", name="Tune").click()
 
         # item 4: a second browser is counted, and its change is announced on the first page with old → new
-        other = page.context.browser.new_page()
-        other.set_default_timeout(120_000)
-        other.goto(page.url)
         page.get_by_text("2 browsers connected").first.wait_for()
         target = app.results + 1
         type_cutoff(other, "0.9", leave="Enter")
