@@ -58,26 +58,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summary_lines(report: dict) -> str:
-    """The iteration table and the verdict of a report written by ``iterate`` (text, one line per iteration)."""
-    loop = report["loop"]
-    judged = report["metrics"]["judged_channels"]
-    rows = []
-    header = ["iter", "offset ms", "Q cutoff Hz", "joint RMS err mrad (max)", "update mrad (max)"]
-    header += [f"{c} NRMSE %" for c in judged] + [f"{c} coh" for c in judged]
-    rows.append(" | ".join(header))
-    for entry in loop["iterations"]:
-        cells = [str(entry["iteration"]), f"{1000 * entry['offset_s']:+.2f}", f"{entry['q_cutoff_hz']:.2f}",
-                 f"{1000 * max(entry['joint_rms_error_rad']):.4f}", f"{1000 * max(entry['update_rms_rad']):.4f}"]
-        for c in judged:
-            value = entry["channels"][c]["nrmse"]
-            cells.append("n/a" if value is None else f"{100 * value:.2f}")
-        for c in judged:
-            value = entry["channels"][c]["energetic_coherence"]
-            cells.append("n/a" if value is None else f"{value:.3f}")
-        rows.append(" | ".join(cells))
-    verdict = report["verdict"]
-    lines = [*rows, f"{'PASS' if verdict['passed'] else 'FAIL'} {report['verdict_basis']['text']}"]
-    lines += [f"  fail: {text}" for text in verdict["failures"]]
-    lines += [f"  warning: {text}" for text in verdict["warnings"]]
-    return "\n".join(lines)
+    """The iteration table and the verdict of a report written by ``iterate`` (text, one line per iteration; the
+    rows are :func:`pipeline.rig.learning.table.iteration_table`'s, the tab's too)."""
+    from pipeline.rig.learning.table import iteration_table
 
+    return iteration_table(report).text()

@@ -28,6 +28,7 @@ from app.units import UnitChoice
 from pipeline.errors import ParameterError, WorkbenchError
 from pipeline.evaluation.metrics import CHANNELS
 from pipeline.limits import MAX_UPLOAD_BYTES
+from pipeline.rig.learning.table import iteration_table
 
 if TYPE_CHECKING:
     from app.shell_api import Shell
@@ -41,30 +42,6 @@ OVERLAY_CHANNELS = ("fx", "fy", "wx", "wy", "wz")
 
 def _one_line(message: str) -> str:
     return " ".join(str(message).split())
-
-
-def iteration_table(report: dict) -> str:
-    """The iteration history of a report written by ``iterate``, as a markdown table."""
-    loop = report.get("loop", {})
-    judged = report.get("metrics", {}).get("judged_channels", [])
-    head = ["iter", "offset (ms)", "Q cutoff (Hz)", "joint err (mrad)"] + [f"{c} NRMSE" for c in judged] + \
-        [f"{c} coh." for c in judged]
-    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for entry in loop.get("iterations", []):
-        cells = [str(entry["iteration"]), f"{1000 * entry['offset_s']:+.1f}", f"{entry['q_cutoff_hz']:.1f}",
-                 f"{1000 * float(np.sqrt(np.sum(np.square(entry['joint_rms_error_rad'])))):.4f}"]
-        for c in judged:
-            value = entry["channels"][c]["nrmse"]
-            cells.append("n/a" if value is None else f"{100 * value:.2f} %")
-        for c in judged:
-            value = entry["channels"][c]["energetic_coherence"]
-            cells.append("n/a" if value is None else f"{value:.3f}")
-        rows.append("| " + " | ".join(cells) + " |")
-    verdict = report.get("verdict", {})
-    basis = report.get("verdict_basis", {}).get("text", "")
-    rows.append("")
-    rows.append(f"**{'PASS' if verdict.get('passed') else 'FAIL'}** — {basis}")
-    return "\n".join(rows)
 
 
 def add_tab(app: Shell, tabs: Any) -> RigLoopView:
@@ -234,7 +211,7 @@ class RigLoopView:
             self.report = result.report
             self.error = None
             with self.app.server.atomic():
-                self.table_md.content = iteration_table(result.report)
+                self.table_md.content = iteration_table(result.report).markdown()
                 self._show_overlay(result)
             self.status_md.content = (f"iteration {result.entry['iteration']} written to `{target.name}` in "
                                       f"{time.perf_counter() - started:.1f} s: build the next program")

@@ -487,6 +487,31 @@ def test_the_verdict_says_what_it_stands_on(loops) -> None:
     assert after["verdict"] == after["metrics"]["verdict"]
 
 
+def test_the_iteration_table_is_one_set_of_rows_for_the_cli_and_the_tab() -> None:
+    """One definition of the joint error for both views: √(Σ_j RMS_j²) over the joints — per-joint RMS of
+    3 and 4 mrad give 5.0000 mrad (not the largest joint's 4, nor the sum 7); NRMSE in percent, coherence as is,
+    n/a where a channel has no figure. The CLI's text and the tab's markdown carry the same cells."""
+    from app.iterate_cli import summary_lines
+    from pipeline.rig.learning.table import iteration_table
+
+    entry = {"iteration": 0, "offset_s": -0.0015, "q_cutoff_hz": 15.0,
+             "joint_rms_error_rad": [0.003, 0.004, 0.0, 0.0, 0.0, 0.0],
+             "update_rms_rad": [0.0, 0.0, 0.0, 0.0, 0.0012, 0.0016],
+             "channels": {"wx": {"nrmse": 0.0123, "energetic_coherence": 0.9876},
+                          "wy": {"nrmse": None, "energetic_coherence": None}}}
+    report = {"loop": {"iterations": [entry]}, "metrics": {"judged_channels": ["wx", "wy"]},
+              "verdict": {"passed": False, "failures": ["wy: no figure"], "warnings": ["learning: a warning"]},
+              "verdict_basis": {"text": "measured (meas_* = …)"}}
+    table = iteration_table(report)
+    assert table.rows == (("0", "-1.50", "15.0", "5.0000", "2.0000", "1.23 %", "n/a", "0.988", "n/a"),)
+    assert "√Σ RMS² over joints" in table.header[3]
+    text = summary_lines(report)
+    assert text.splitlines()[1] == " | ".join(table.rows[0])
+    assert "FAIL measured (meas_* = …)" in text and "  fail: wy: no figure" in text and "warning: learning" in text
+    markdown = table.markdown()
+    assert "| " + " | ".join(table.rows[0]) + " |" in markdown and "**FAIL** — measured" in markdown
+
+
 # ----------------------------------------------------------------------------------- gains, CLI refusals
 
 
