@@ -2,7 +2,7 @@
 
     workbench iterate --run DIR --measured LOG --out DIR2 [--rig rig.json] [--offset S]
                       [--measured-format auto|csv|rtde|rosbag2|c4g] [--bandwidth-uncertainty 0.3]
-                      [--delay-uncertainty 0.004] [--gain 1] [--imu REC]
+                      [--delay-uncertainty 0.004] [--gain 1] [--linear-step] [--imu REC]
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-fit", action="store_true", help="learn with the run's own rig model instead of one "
                    "fitted to the first measured run")
     p.add_argument("--gain", type=float, default=1.0, help="learning gain on the model inverse (default 1)")
+    p.add_argument("--linear-step", action="store_true", help="the linear update u + L·e alone, without the "
+                   "friction-aware model (reversal error, creeping joints not pushed)")
     p.add_argument("--imu", help="a trusted reference IMU recording as the error signal (not implemented yet)")
     p.add_argument("--quiet", action="store_true", help="print only the written folder")
 
@@ -38,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run one iteration; returns the exit code (0 written; bad input raises a WorkbenchError: exit 2)."""
     from pipeline.rig.learning.ilc import Uncertainty
-    from pipeline.rig.learning.iterate import iterate
+    from pipeline.rig.learning.iterate import DEFAULT_FRICTION, iterate
 
     if args.imu is not None:
         raise InputError("--imu: learning from a reference IMU recording is not implemented yet; iterate on the "
@@ -50,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     result = iterate(args.run, args.measured, args.out, rig_file=args.rig, offset=args.offset,
                      measured_format=args.measured_format,
                      uncertainty=Uncertainty(args.bandwidth_uncertainty, args.delay_uncertainty), gain=args.gain,
-                     identify_from_run=not args.no_fit)
+                     identify_from_run=not args.no_fit, friction=None if args.linear_step else DEFAULT_FRICTION)
     if not args.quiet:
         print(summary_lines(result.report))
     print(f"wrote {args.out}")

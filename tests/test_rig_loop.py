@@ -255,6 +255,63 @@ def test_the_learning_step_on_the_model_itself_inverts_it() -> None:
     assert all(value < 1.0 for value in update.check.worst)
 
 
+def test_the_creep_weight_is_its_closed_form_at_constant_speeds() -> None:
+    """w = v²/(v² + v_c²) of the ideal speed: a joint at constant speed v_c has w = 1/2, at 3·v_c 9/10, at rest 0;
+    joints without a reversal term keep w = 1."""
+    from pipeline.rig.learning.friction import FrictionAware, creep_weight
+
+    settings = FrictionAware()
+    t = np.arange(2000) * PERIOD
+    speeds = np.array([settings.creep_speed, 3 * settings.creep_speed, 0.0, 0.0, 0.01, 0.0])
+    ideal = t[:, None] * speeds[None, :]
+    weight = creep_weight(ideal, PERIOD, np.array([True, True, True, False, True, False]), settings)
+    np.testing.assert_allclose(weight[200:-200, :3], [[0.5, 0.9, 0.0]] * 1600, atol=1e-12)
+    np.testing.assert_allclose(weight[:, 3], 1.0)
+    assert weight[1000, 4] == pytest.approx(0.01**2 / (0.01**2 + settings.creep_speed**2))
+
+
+def _reversing_plant(command: np.ndarray, amplitude: float) -> np.ndarray:
+    """A synthetic arm: the linear model plus a Coulomb reversal error of size ``amplitude`` on joint 1, driven by
+    the sign of its own (linear) speed — the reversal model's structure (4 Hz, off its fit grid)."""
+    from pipeline.rig.reversal import ReversalModel, reversal_error
+
+    linear = simulate_tracking(MODEL, command, PERIOD)
+    model = ReversalModel((amplitude, 0.0, 0.0, 0.0, 0.0, 0.0), (4.0,) * 6)
+    return linear + reversal_error(model, linear, PERIOD, 3e-4)
+
+
+def test_the_friction_aware_step_solves_for_reversals_the_linear_step_assumes_repeat() -> None:
+    """An arm with a reversal error (a = 50 µrad on joint 1; a slow sine reverses it every 2.5 s): the linear step
+    assumes the reversal error repeats, but the update shifts the reversals, so the next play misses; the
+    friction-aware step solves for the command on the model with the error moving. Its next play on that arm is
+    closer to the ideal than the linear step's, by at least 2× on joint 1 (measured 4.4×: 0.70 against
+    3.1 µrad RMS), and the model's prediction of that play is within a quarter of the linear miss. On a linear
+    arm (no reversal error) it finds no reversal term and is the linear step, bit for bit."""
+    from pipeline.rig.learning.friction import FrictionAware
+
+    t = np.arange(10000) * PERIOD
+    ideal = _motion(10000, seed=3)
+    ideal[:, 0] = 0.02 * np.sin(2 * np.pi * 0.2 * t)
+    measured = _reversing_plant(ideal, 50e-6)
+    linear = learn(ideal, ideal, measured, PERIOD, MODEL, MODEL, UR_NAMES, check_measured=False)
+    aware = learn(ideal, ideal, measured, PERIOD, MODEL, MODEL, UR_NAMES, check_measured=False,
+                  friction=FrictionAware())
+    assert aware.friction is not None and aware.friction.reversal.kept[0]
+    inner = slice(1000, -1000)
+    rms = {name: float(np.sqrt(np.mean((ideal - _reversing_plant(update.command, 50e-6))[inner, 0] ** 2)))
+           for name, update in (("linear", linear), ("aware", aware))}
+    assert rms["aware"] < 0.5 * rms["linear"], rms
+    # the model's own prediction of that play is what the arm gives (the arm here is of the model's form)
+    missed = aware.friction.predicted[inner, 0] - _reversing_plant(aware.command, 50e-6)[inner, 0]
+    assert float(np.sqrt(np.mean(missed**2))) < 0.25 * rms["linear"]
+    plain = simulate_tracking(MODEL, ideal, PERIOD)
+    same = learn(ideal, ideal, plain, PERIOD, MODEL, MODEL, UR_NAMES, check_measured=False,
+                 friction=FrictionAware())
+    assert same.friction is not None and not same.friction.reversal.any
+    np.testing.assert_array_equal(same.command, learn(ideal, ideal, plain, PERIOD, MODEL, MODEL, UR_NAMES,
+                                                      check_measured=False).command)
+
+
 # ------------------------------------------------------------------------------ the loop on the digital twin
 # The twin (pipeline/rig/twin) is coupled rigid-body dynamics with armature, Coulomb + viscous + Stribeck friction,
 # a cascaded servo with feed-forward from a ±20 % inertia model, torque saturation, delay and encoder

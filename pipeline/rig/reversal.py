@@ -71,10 +71,11 @@ def _response(frequency: float, period: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array([0.0, gain, -gain]), np.array([1.0, -2.0 * pole, pole * pole])
 
 
-def reversal_signal(actual: np.ndarray, period: float) -> np.ndarray:
-    """σ_j(t) = tanh(v_j / v_σ) of the predicted joints (M, n), speed by central differences."""
+def reversal_signal(actual: np.ndarray, period: float, sign_speed: float = SIGN_SPEED) -> np.ndarray:
+    """σ_j(t) = tanh(v_j / v_σ) of the predicted joints (M, n), speed by central differences; v_σ =
+    ``sign_speed`` (rad/s)."""
     speed = np.gradient(np.asarray(actual, dtype=float), period, axis=0)
-    return np.tanh(speed / SIGN_SPEED)
+    return np.tanh(speed / sign_speed)
 
 
 def unit_response(sign: np.ndarray, frequency: float, period: float) -> np.ndarray:
@@ -83,9 +84,10 @@ def unit_response(sign: np.ndarray, frequency: float, period: float) -> np.ndarr
     return -signal.lfilter(b, a, sign - sign[0])
 
 
-def reversal_error(model: ReversalModel, actual: np.ndarray, period: float) -> np.ndarray:
+def reversal_error(model: ReversalModel, actual: np.ndarray, period: float, sign_speed: float = SIGN_SPEED
+                   ) -> np.ndarray:
     """e_j(t) (M, n) rad for the linear model's predicted joints ``actual``; add it to them."""
-    sign = reversal_signal(actual, period)
+    sign = reversal_signal(actual, period, sign_speed)
     error = np.zeros_like(sign)
     for j, (a, f) in enumerate(zip(model.amplitude, model.frequency, strict=True)):
         if a > 0.0:
@@ -106,17 +108,18 @@ class ReversalFit:
         return bool(np.any(self.kept))
 
 
-def fit_reversal(residual: np.ndarray, actual: np.ndarray, period: float, mask: np.ndarray | None = None
-                 ) -> ReversalFit:
+def fit_reversal(residual: np.ndarray, actual: np.ndarray, period: float, mask: np.ndarray | None = None,
+                 sign_speed: float = SIGN_SPEED) -> ReversalFit:
     """Least squares of a_j per candidate f_j (grid :data:`FREQUENCY_GRID`) on the linear model's residual
     (measured − predicted, (M, n)) over ``mask``; the f_j that removes the most variance wins. One BLAS thread:
     multi-threaded dot products of this size are ~30× slower on a loaded machine."""
     with threadpool_limits(limits=1):
-        return _fit_reversal(residual, actual, period, mask)
+        return _fit_reversal(residual, actual, period, mask, sign_speed)
 
 
-def _fit_reversal(residual: np.ndarray, actual: np.ndarray, period: float, mask: np.ndarray | None) -> ReversalFit:
-    sign = reversal_signal(actual, period)
+def _fit_reversal(residual: np.ndarray, actual: np.ndarray, period: float, mask: np.ndarray | None,
+                  sign_speed: float) -> ReversalFit:
+    sign = reversal_signal(actual, period, sign_speed)
     keep = np.ones(residual.shape[0], bool) if mask is None else mask
     n = residual.shape[1]
     amplitude, frequency, reduction = np.zeros(n), np.full(n, FREQUENCY_GRID[0]), np.zeros(n)

@@ -27,10 +27,12 @@ the model (every natural frequency × (1 ± ``bandwidth``), transport delay ± `
 (from ``max_cutoff_hz`` down to :data:`MIN_CUTOFF_HZ`) at which ρ < 1 holds for every joint and corner; when
 even the lowest fails, the update is refused, naming the joint and the frequency where ρ first reaches 1.
 
-What this does not cover: friction at velocity reversals is not a linear plant; it is a repeatable
-disturbance d in q_k = P u_k + d, which the iteration removes like any repeatable error (the contraction above
-acts on e whatever d is). Non-repeatable errors (noise, a different friction state from run to run) are not
-learned: they set the floor the iteration stalls at.
+What this does not cover: friction at velocity reversals is not a linear plant, and it does not repeat when
+the command changes (measured on the digital twin: the error's change after an update 63–124 % off the linear
+prediction). With ``friction`` the next command is solved on a friction-aware model of the arm instead
+(:mod:`pipeline.rig.learning.friction`: the identified reversal error moves with the command, and the joints
+that creep in stick–slip are not pushed). Non-repeatable errors (noise, a different friction state from run to
+run) are not learned: they set the floor the iteration stalls at.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.errors import WorkbenchError
+from pipeline.rig.learning.friction import FrictionAware, FrictionStep, friction_aware_step
 from pipeline.rig.precompensation import compensator_response, discrete_response, shape_trajectory, taper
 from pipeline.rig.tracking import TrackingModel
 
@@ -240,15 +243,17 @@ class LearningUpdate:
     check: ConvergenceCheck
     update_rms: np.ndarray  # (n,) rad, RMS of u_{k+1} − u_k per joint
     error_rms: np.ndarray  # (n,) rad, RMS of e_k per joint
+    friction: FrictionStep | None = None  # the friction-aware solve (None: the linear step)
 
 
 def learn(ideal: np.ndarray, command: np.ndarray, measured: np.ndarray, period: float, learning: TrackingModel,
           plant: TrackingModel, joint_names: tuple[str, ...], *, feedforward: np.ndarray | None = None,
           max_cutoff_hz: float = 15.0, uncertainty: Uncertainty | None = None, gain: float = 1.0,
-          check_measured: bool = True) -> LearningUpdate:
+          check_measured: bool = True, friction: FrictionAware | None = None) -> LearningUpdate:
     """u_{k+1} = u_0 + Q(u_k − u_0 + L e_k) on (N, n) arrays (see the module docstring); ``feedforward`` is u_0
     (None: ``command``, the first iteration). ``check_measured``: also check the convergence condition on the
-    response measured in this play (:func:`measured_response`)."""
+    response measured in this play (:func:`measured_response`). ``friction``: solve for the next command on the
+    friction-aware model of :mod:`pipeline.rig.learning.friction` (None: the linear step alone)."""
     uncertainty = Uncertainty() if uncertainty is None else uncertainty
     if not (math.isfinite(gain) and gain > 0.0):
         raise ConvergenceRefused(f"learning: gain {gain!r} must be a positive number (1 = the model's inverse)")
@@ -258,16 +263,24 @@ def learn(ideal: np.ndarray, command: np.ndarray, measured: np.ndarray, period: 
     check = choose_cutoff(learning, plant, period, max_cutoff_hz, uncertainty, joint_names, gain, response)
     error = ideal - measured
     cutoff = check.cutoff_hz
-    learned = shape_trajectory(
-        error, lambda j, f: learning_response(learning, j, f, period, cutoff, gain), period,
-        lead_time=1.0 + learning.delay + 20.0 / cutoff,
-    )
-    new = base + shape_trajectory(command - base + learned, lambda j, f: q_filter(f, cutoff).astype(complex),
-                                  period, lead_time=1.0 + 20.0 / cutoff)
+
+    def step(current: np.ndarray, residual: np.ndarray) -> np.ndarray:
+        """u_0 + Q(u − u_0 + L·residual)."""
+        learned = shape_trajectory(
+            residual, lambda j, f: learning_response(learning, j, f, period, cutoff, gain), period,
+            lead_time=1.0 + learning.delay + 20.0 / cutoff,
+        )
+        return base + shape_trajectory(current - base + learned, lambda j, f: q_filter(f, cutoff).astype(complex),
+                                       period, lead_time=1.0 + 20.0 / cutoff)
+
+    solved = None if friction is None else friction_aware_step(ideal, command, measured, period, plant, step,
+                                                                friction)
+    new = step(command, error) if solved is None else solved.command
     return LearningUpdate(
         command=new,
         error=error,
         check=check,
         update_rms=np.sqrt(np.mean((new - command) ** 2, axis=0)),
         error_rms=np.sqrt(np.mean(error**2, axis=0)),
+        friction=solved,
     )

@@ -30,6 +30,7 @@ import numpy as np
 from pipeline.errors import InputError, WorkbenchError
 from pipeline.evaluation.metrics import CHANNELS, MODE_CHANNELS, MetricsResult, signal_metrics, verdict
 from pipeline.rig.learning.align import Alignment, align
+from pipeline.rig.learning.friction import FrictionAware
 from pipeline.rig.learning.ilc import LearningUpdate, Uncertainty, learn
 from pipeline.rig.learning.readers import LogFormat, MeasuredLog, read_measured
 from pipeline.rig.tracking import TrackingModel, simulate_tracking
@@ -127,6 +128,10 @@ def departure_warnings(departure: dict[str, dict[str, float | None]] | None, gai
             f"reversals, stick–slip), which a linear update does not remove in one step{advice}"]
 
 
+DEFAULT_FRICTION = FrictionAware()
+"""The learning step ``iterate`` takes unless told otherwise: friction-aware (its settings' docstring has the
+measurements behind them)."""
+
 MIN_FIT_VAF = 99.0
 """% variance accounted for below which a joint keeps the run's model instead of the one fitted to the run."""
 MIN_FIT_MOTION = 1e-4
@@ -155,6 +160,25 @@ def identified_from_run(t: np.ndarray, played: np.ndarray, measured: np.ndarray,
     note = f"; joints {kept} keep {fallback_name}" if kept else ""
     model = TrackingModel(fit.model.delay, tuple(frequency), tuple(damping))
     return model, f"fitted to the first measured run (played cmd_ against the measured joints){note}"
+
+
+def _step_entry(update: LearningUpdate) -> dict[str, Any]:
+    """What the learning step was, for the iteration history."""
+    solved = update.friction
+    if solved is None:
+        return {"kind": "linear", "text": "linear step u + L·e"}
+    joints = [j + 1 for j in np.flatnonzero(solved.reversal.kept)]
+    return {
+        "kind": "friction-aware" if joints else "linear",
+        "text": (f"friction-aware: reversal error on joints {joints}, creeping joints not pushed, "
+                 f"{len(solved.model_residual_rms)} inner iteration(s) on the model" if joints else
+                 "linear step u + L·e (no reversal error found in this play)"),
+        "reversal_error_rad": list(solved.reversal.model.amplitude),
+        "reversal_frequency_hz": list(solved.reversal.model.frequency),
+        "reversal_explains": solved.reversal.reduction.tolist(),
+        "model_residual_rms_rad": list(solved.model_residual_rms),
+        "mean_learning_weight": np.mean(solved.weight, axis=0).tolist(),
+    }
 
 
 def _imu(robot: Any, t: np.ndarray, q: np.ndarray, period: float) -> np.ndarray:
@@ -235,6 +259,7 @@ def iterate(
     uncertainty: Uncertainty | None = None,
     gain: float = 1.0,
     identify_from_run: bool = True,
+    friction: FrictionAware | None = DEFAULT_FRICTION,
 ) -> Iteration:
     """One iteration (see the module docstring). ``out_dir`` None: compute and check, write nothing.
 
@@ -243,7 +268,8 @@ def iterate(
     known clock offset of a log on the run's clock; None: estimated by cross-correlation.
     ``identify_from_run``: on the first iteration without ``rig_file``, fit the tracking model to the played
     command and the measured joints (:func:`identified_from_run`) and keep it for the next iterations (report.json
-    ``loop.tracking``); False: the run's own model.
+    ``loop.tracking``); False: the run's own model. ``friction``: the friction-aware step's settings
+    (:mod:`pipeline.rig.learning.friction`); None: the linear step u + L·e alone.
     """
     from pipeline.files.params import params_from_dict
     from pipeline.kinematics.robots import load_robot
@@ -290,7 +316,8 @@ def iterate(
     learning = plant if learning_model is None else learning_model
     feedforward = run.feedforward if run.feedforward is not None else played
     update = learn(ideal, played, aligned.measured, run.period, learning, plant, names, feedforward=feedforward,
-                   max_cutoff_hz=params.rig.precompensation_cutoff, uncertainty=uncertainty, gain=gain)
+                   max_cutoff_hz=params.rig.precompensation_cutoff, uncertainty=uncertainty, gain=gain,
+                   friction=friction)
     check = _check_command(robot, run, update.command, run.payload if run.payload is not None else
                            params.rig.payload)
 
@@ -298,9 +325,13 @@ def iterate(
     reference = np.asarray(run.reference_imu)
     measured_imu = _imu(robot, run.t, aligned.measured, run.period)
     # the next play as the model sees it: what the arm did plus the model's response to the change of command (a
-    # repeatable disturbance, friction included, stays in it; P̂·u_{k+1} alone would drop it)
-    predicted_next = aligned.measured + (simulate_tracking(plant, update.command, run.period)
-                                         - simulate_tracking(plant, played, run.period))
+    # repeatable disturbance stays in it; P̂·u_{k+1} alone would drop it); with the friction-aware step the model's
+    # reversal error moves with the command: d + P̂_f(u_{k+1})
+    if update.friction is not None:
+        predicted_next = update.friction.predicted
+    else:
+        predicted_next = aligned.measured + (simulate_tracking(plant, update.command, run.period)
+                                             - simulate_tracking(plant, played, run.period))
     predicted_imu_next = _imu(robot, run.t, predicted_next, run.period)
     ideal_imu = _imu(robot, run.t, ideal, run.period)
     channels, spectra = signal_metrics(reference, measured_imu, rate, params.metrics)
@@ -332,6 +363,7 @@ def iterate(
         "q_cutoff_hz": update.check.cutoff_hz,
         "convergence": update.check.to_dict(),
         "learning_model": model_name if learning_model is None else "given by the caller",
+        "learning_step": _step_entry(update),
         "predicted_next": {name: predicted_channels[name].nrmse for name in MODE_CHANNELS[params.mode]},
         "model_departure": departure,
         "verdict_passed": judged.passed,
@@ -351,7 +383,8 @@ def iterate(
                           "acceleration_ratio": list(check.acceleration_ratio)},
         "columns": {
             "cmd_": "the next command (learned), to play",
-            "qa_": "the model's prediction of the next play: qm_ + P̂(next cmd_) − P̂(played cmd_)",
+            "qa_": "the model's prediction of the next play: qm_ + P̂_f(next cmd_) − P̂_f(played cmd_), P̂_f = the "
+                   "tracking model with the reversal error fitted on this play (P̂ alone with the linear step)",
             "qm_": "the joints measured while the previous command (the source run's cmd_) was played, aligned",
             "ff_": "the model's command of the first run: the learned part of cmd_ is cmd_ − ff_",
             "meas_": "the virtual IMU of qm_: what the arm gave (the verdict is judged on it)",
