@@ -330,10 +330,10 @@ def _write_log(path: Path, t: np.ndarray, q: np.ndarray, names: tuple[str, ...])
 
 
 def _loop(folder: Path, robot: str, scenario: str, mode: str, duration: float, iterations: int,
-          friction: bool = True) -> dict:
+          friction: bool = True, linear_step: bool = False) -> dict:
     """Run, then ``iterations`` times: play on the twin (``friction`` False: the same twin without friction),
-    write the joint log, iterate; finally play the last command once more. Returns the reports, the twin logs, the
-    played commands and the folders."""
+    write the joint log, iterate (``linear_step``: the linear update alone, ``iterate(friction=None)``); finally
+    play the last command once more. Returns the reports, the twin logs, the played commands and the folders."""
     from app.cli import main
     from pipeline.programs.rundir import load_run
     from pipeline.rig.learning.iterate import iterate
@@ -356,7 +356,8 @@ def _loop(folder: Path, robot: str, scenario: str, mode: str, duration: float, i
             break
         names = tuple(json.loads((folders[-1] / "report.json").read_text())["robot"]["joint_names"])
         path = _write_log(folder / f"log{k}.csv", log.t, log.q, names)
-        result = iterate(folders[-1], path, folder / f"it{k + 1}", offset=0.0)
+        step = {"friction": None} if linear_step else {}
+        result = iterate(folders[-1], path, folder / f"it{k + 1}", offset=0.0, **step)
         reports.append(result.report)
         folders.append(folder / f"it{k + 1}")
     return {"reports": reports, "logs": logs, "commands": commands, "folders": folders, "twin": twin}
@@ -366,7 +367,8 @@ CASES = {  # (robot, scenario, mode, duration s, iterations[, friction]): one fu
     # the rest (the whole matrix, 60 s each, 5 iterations, both twin variants: bench/rig_loop.py)
     "ur10-braking-accel": ("ur10", "braking", "accel", 60.0, 2),
     "smart_six-braking-accel": ("smart_six", "braking", "accel", 60.0, 2),
-    "smart_six-braking-gyro": ("smart_six", "braking", "gyro", 24.0, 2),
+    "smart_six-braking-gyro": ("smart_six", "braking", "gyro", 12.0, 3),
+    "smart_six-braking-gyro-linear": ("smart_six", "braking", "gyro", 24.0, 2, True, True),
     "smart_six-braking-gyro-no-friction": ("smart_six", "braking", "gyro", 12.0, 2, False),
 }
 _LOOPS: dict[str, dict] = {}
@@ -406,18 +408,29 @@ def test_the_loop_converges_on_the_harder_twin_in_accel_mode(loops, name: str) -
     assert loops(name)["reports"][-1]["verdict_basis"]["basis"] == "measured"
 
 
-def test_the_loop_in_gyro_mode_on_the_harder_twin(loops) -> None:
-    """Gyro mode (SMART SiX braking, 24 s): wx and wz reach ≤ 2 %; wy improves by a third but stays above 2 %
-    (it stalls at 6–9 % in 60-s runs on the harder twin: the friction error moves with the command, see the next
-    two tests) — this test states what the loop achieves, the issue's 2 % on wy is not met with friction."""
-    history = _history(loops("smart_six-braking-gyro"))
-    errors = _joint_errors(history)
-    assert errors[-1] < 0.2 * errors[0]
-    final = history[-1]["channels"]
-    for channel in ("wx", "wz"):
-        assert final[channel]["nrmse"] <= 0.02, (channel, [e["channels"][channel]["nrmse"] for e in history])
-        assert final[channel]["energetic_coherence"] >= 0.95
-    assert final["wy"]["nrmse"] < 0.67 * history[0]["channels"]["wy"]["nrmse"]
+def test_the_loop_in_gyro_mode_on_the_harder_twin_meets_two_percent(loops) -> None:
+    """Gyro mode with friction (SMART SiX braking, 12 s, harder twin, the friction-aware step): after three
+    updates wx/wy/wz ≤ 2 % on the play of the last command — judged twice: on the FK of the measured joints
+    (meas_*, what the verdict uses) and on the twin's own gyro (its true joints and speeds, not through the
+    encoder or the loop's kinematics: the independent oracle); wy falls at every play (measured 9.74 → 2.72 →
+    2.48 → 1.80 %; the linear step on the same case: see the README's loop table)."""
+    from pipeline.evaluation.metrics import MetricsParams, signal_metrics
+    from pipeline.programs.rundir import load_run
+
+    case = loops("smart_six-braking-gyro")
+    history = _history(case)
+    assert all(entry["learning_step"]["kind"] == "friction-aware" for entry in history)
+    last = case["logs"][-1]
+    run = load_run(case["folders"][0], with_imu=True)
+    ideal = np.asarray(run.ideal)
+    measured = _gyro_nrmse(case, ideal - np.asarray(last.q))
+    own, _ = signal_metrics(np.asarray(run.reference_imu), last.readings, 1.0 / run.period, MetricsParams())
+    wy = [entry["channels"]["wy"]["nrmse"] for entry in history] + [measured["wy"]]
+    assert all(b < a for a, b in zip(wy, wy[1:], strict=False)), wy
+    for channel in ("wx", "wy", "wz"):
+        assert measured[channel] <= 0.02, (channel, measured)
+        assert own[channel].nrmse <= 0.02, (channel, own[channel].nrmse)
+        assert own[channel].energetic_coherence >= 0.95
 
 
 def _gyro_nrmse(case: dict, error: np.ndarray) -> dict[str, float]:
@@ -472,12 +485,13 @@ def test_without_friction_the_gyro_loop_meets_two_percent_and_the_arm_answers_as
 
 
 def test_with_friction_the_error_moves_with_the_command_so_wy_stalls(loops) -> None:
-    """The cause, half two (harder twin, friction 5 % Coulomb / 8 % static, 24-s braking): after a learning update
+    """The cause, half two (harder twin, friction 5 % Coulomb / 8 % static, 24-s braking, the linear step
+    ``iterate --linear-step``): after a learning update
     the joint error changes by something else than the linear model predicts — the mismatch is at least half of
     the predicted change on every joint (measured 63–97 %) — because friction at the ~100 velocity reversals per
     joint and minute, and the stick–slip of the nearly still joints, depend on the command itself. The model
     predicted wy ≤ 2 % for the next play; the twin gave more than twice that."""
-    case = loops("smart_six-braking-gyro")
+    case = loops("smart_six-braking-gyro-linear")
     before, after, predicted = _linear_prediction(case, 1)
     share = _nonlinear_share(before, after, predicted)
     assert np.all(share > 0.5), share
