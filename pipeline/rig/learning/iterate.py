@@ -104,14 +104,15 @@ def model_departure(predicted: dict[str, float | None] | None, channels: dict[st
     return {name: {"predicted": predicted.get(name), "measured": channels[name].nrmse} for name in judged}
 
 
-def departure_warnings(departure: dict[str, dict[str, float | None]] | None, gain: float) -> list[str]:
+def departure_warnings(departure: dict[str, dict[str, float | None]] | None, friction_aware: bool = True
+                       ) -> list[str]:
     """One warning line when a judged channel departed from the model's prediction (see :data:`DEPARTURE_FACTOR`).
 
-    Measured on the digital twin (issue 18): with friction at reversals the error after an update is not the
+    Measured on the digital twin (issue 18): with friction at reversals the error after a linear update is not the
     linear model's (the change departs from the predicted change by 63–165 % of it; 3–27 % without friction), so
-    the loop stalls above its target; a smaller learning gain reached further (UR10 traction, friction ×2: fy
-    2.83 % after four iterations with gain 0.7 against 3.28 % with 1; SMART SiX gyro braking: wy 5.6 % against
-    7.8 % after five)."""
+    the linear loop stalls above its target (SMART SiX gyro braking 60 s: wy 7.8 % after five updates; 5.6 % with
+    gain 0.7). The friction-aware step (:mod:`pipeline.rig.learning.friction`) reached 2.98 % there, and a smaller
+    gain made it worse (6.96 % with 0.7), so the advice depends on the step that was taken."""
     if not departure:
         return []
     departed = [(pair["measured"] / max(pair["predicted"], 1e-12), name, pair["predicted"], pair["measured"])
@@ -121,11 +122,13 @@ def departure_warnings(departure: dict[str, dict[str, float | None]] | None, gai
     if not departed:
         return []
     _, name, predicted, measured = max(departed)
-    advice = (f"; try a smaller learning gain (--gain 0.7; this one was {gain:g})" if gain > 0.75 else
-              "; more iterations or a better model of the rig (identify) are what is left")
+    if not friction_aware:
+        advice = "; iterate without --linear-step (the friction-aware step)"
+    else:
+        advice = "; more iterations, or a better model of the rig (identify), are what is left"
     return [f"learning: the arm departed from the model: {name} NRMSE measured {100 * measured:.2f} % where the "
             f"last iteration predicted {100 * predicted:.2f} % — the error moves with the command (friction at "
-            f"reversals, stick–slip), which a linear update does not remove in one step{advice}"]
+            f"reversals, stick–slip), which the update does not remove in one step{advice}"]
 
 
 DEFAULT_FRICTION = FrictionAware()
@@ -342,7 +345,7 @@ def iterate(
                                                   strict=True)), names, params.thresholds.max_command_gain)
     departure = model_departure(history[-1].get("predicted_next") if history else None, channels,
                                 MODE_CHANNELS[params.mode])
-    warnings += departure_warnings(departure, gain)
+    warnings += departure_warnings(departure, friction is not None)
     judged = verdict(params.mode, channels, joints, params.thresholds, params.metrics, (), tuple(warnings),
                      limit_sources=robot_limit_sources(robot))
     metrics = MetricsResult(params.mode, channels, spectra, joints, judged)
