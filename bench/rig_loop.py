@@ -1,6 +1,7 @@
 """Figures of the rig loop (issue 18, item 7): error per iteration of ``workbench iterate`` on the digital twin.
 
-    PYTHONPATH=. .venv/bin/python bench/rig_loop.py [--iterations 5] [--quick] [--gain 1] [--json out.json]
+    PYTHONPATH=. .venv/bin/python bench/rig_loop.py [--iterations 5] [--quick] [--gain 1] [--linear-step]
+        [--json out.json]
 
 For robot × scenario (60 s) × twin variant (nominal, harder; seeded) × mode: run (the robot's default rig model,
 pre-compensated), then play on the twin → write the joint log (``t,q_<joint>`` CSV) → ``iterate`` (the log on the
@@ -9,7 +10,8 @@ coherence (0.2–10 Hz) of the judged channels of ``meas_*`` (virtual IMU of the
 uses) against the reference; beside them the twin's own accelerometer/gyro (``TwinLog``), the joint RMS error, and
 the CPU time (``time.process_time``: the machine may be shared, wall time then says little) of ``iterate`` and of
 the twin's play. Gyro mode also on the harder twin without friction (``friction_scale=0``): the cause of the wy
-stall (see tests/test_rig_loop.py).
+stall (see tests/test_rig_loop.py). ``iterate`` takes its default, the friction-aware step
+(pipeline/rig/learning/friction.py); ``--linear-step``: the linear update u + L·e alone, as before it.
 
 Robustness: the harder twin is identified (``workbench excitation`` → twin → ``identify``), the loop learns with
 that rig.json, and the twin's friction is doubled after the identification (``friction_scale=2``).
@@ -59,7 +61,7 @@ def identified_rig(robot: str, variant: str, folder: Path) -> Path:
 
 def loop_case(folder: Path, robot: str, scenario: str, mode: str, variant: str, iterations: int,
               friction_scale: float = 1.0, rig: Path | None = None, duration: float = 60.0,
-              gain: float = 1.0) -> list[dict]:
+              gain: float = 1.0, linear_step: bool = False) -> list[dict]:
     params = folder / "params.json"
     params.write_text(json.dumps({"scenario": {"duration": duration}}))
     current = folder / "it0"
@@ -81,7 +83,8 @@ def loop_case(folder: Path, robot: str, scenario: str, mode: str, variant: str, 
             names = json.loads((current / "report.json").read_text())["robot"]["joint_names"]
             path = _write_log(folder / f"log{k}.csv", log.t, log.q, names)
             started = time.process_time()
-            result = iterate(current, path, folder / f"it{k + 1}", offset=0.0, rig_file=rig, gain=gain)
+            step = {"friction": None} if linear_step else {}
+            result = iterate(current, path, folder / f"it{k + 1}", offset=0.0, rig_file=rig, gain=gain, **step)
             row["iterate_s"] = time.process_time() - started
             entry = result.entry
             row["meas"] = {c: entry["channels"][c]["nrmse"] for c in MODE_CHANNELS[mode]}
@@ -128,6 +131,9 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="harder twin, braking and traction accel only")
     parser.add_argument("--json", help="also write the raw rows here")
     parser.add_argument("--gain", type=float, default=1.0, help="learning gain of every iterate (iterate --gain)")
+    parser.add_argument("--linear-step", action="store_true", help="the linear update alone (iterate --linear-step)")
+    parser.add_argument("--only", nargs="+", choices=("accel", "gyro", "robust"), default=("accel", "gyro", "robust"),
+                        help="which tables to run")
     args = parser.parse_args()
     started = time.perf_counter()
     cpu_started = time.process_time()
@@ -144,22 +150,23 @@ def main() -> None:
     robust: dict[str, list[dict]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        for robot, scenario, mode, variant in cases:
+        for robot, scenario, mode, variant in [c for c in cases if c[2] in args.only]:
             name = f"{robot} {scenario} {mode} {variant}"
             folder = root / name.replace(" ", "-").replace(",", "")
             folder.mkdir()
             twin_variant, _, without = variant.partition(", ")
             results[name] = loop_case(folder, robot, scenario, mode, twin_variant, args.iterations,
-                                      friction_scale=0.0 if without else 1.0, gain=args.gain)
+                                      friction_scale=0.0 if without else 1.0, gain=args.gain,
+                                      linear_step=args.linear_step)
             print(table(name, {name: results[name]}), flush=True)
-        for robot in ("smart_six", "ur10"):
+        for robot in (("smart_six", "ur10") if "robust" in args.only else ()):
             rig = identified_rig(robot, "harder", root / f"identify-{robot}")
             for scenario in ("braking", "traction"):
                 name = f"{robot} {scenario} accel harder, identified, friction ×2"
                 folder = root / name.replace(" ", "-").replace(",", "").replace(",", "").replace("×", "x")
                 folder.mkdir()
                 robust[name] = loop_case(folder, robot, scenario, "accel", "harder", args.iterations,
-                                         friction_scale=2.0, rig=rig, gain=args.gain)
+                                         friction_scale=2.0, rig=rig, gain=args.gain, linear_step=args.linear_step)
                 print(table(name, {name: robust[name]}), flush=True)
     print(table("Error per iteration (L = the model fitted to the first measured run; twin parameters unknown to "
                 "the loop)", results))

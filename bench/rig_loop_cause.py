@@ -1,7 +1,7 @@
 """Why the rig loop stalls on the harder twin (issue 18): the friction error moves with the command.
 
     PYTHONPATH=. .venv/bin/python bench/rig_loop_cause.py [--robot smart_six] [--scenario braking] [--mode gyro]
-        [--duration 60] [--iterations 5] [--friction 1 0.5 0] [--gain 1 0.7]
+        [--duration 60] [--iterations 5] [--friction 1 0.5 0] [--gain 1 0.7] [--friction-aware]
 
 For each twin friction scale (harder twin, seed 7) × learning gain: run → play → iterate, ``iterations`` times
 (the log on the run's clock, offset 0, L fitted to the first measured run as ``workbench iterate`` does). Per
@@ -9,7 +9,8 @@ iteration it prints the judged channels' NRMSE of ``meas_*`` (the verdict's figu
 learn (the joint error outside Q's pass band alone), and — the measurement that names the cause — how far the
 change of the joint error after an update departs from the change the loop's linear model predicts
 (RMS(measured change − predicted change) / RMS(predicted change) per joint; 0 for a linear arm), with the NRMSE
-the model predicted for that play.
+the model predicted for that play. The loop takes the linear step (``iterate --linear-step``), whose premise
+this measures; ``--friction-aware``: iterate's default step instead (the prediction printed stays the linear one).
 """
 
 from __future__ import annotations
@@ -86,7 +87,8 @@ def case(folder: Path, args: argparse.Namespace, friction: float, gain: float) -
         with path.open("w") as handle:
             handle.write("t," + ",".join(f"q_{n}" for n in names) + "\n")
             np.savetxt(handle, np.column_stack([log.t, log.q]), delimiter=",", fmt="%.12g")
-        result = iterate(current, path, folder / f"it{k + 1}", offset=0.0, gain=gain)
+        step = {} if args.friction_aware else {"friction": None}
+        result = iterate(current, path, folder / f"it{k + 1}", offset=0.0, gain=gain, **step)
         tracking = result.report["loop"]["tracking"]
         plant = TrackingModel(tracking["delay_s"], tuple(tracking["natural_frequency_hz"]),
                               tuple(tracking["damping"]))
@@ -102,6 +104,7 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=5)
     parser.add_argument("--friction", type=float, nargs="+", default=[1.0, 0.5, 0.0])
     parser.add_argument("--gain", type=float, nargs="+", default=[1.0])
+    parser.add_argument("--friction-aware", action="store_true", help="iterate's default step, not the linear one")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         for friction in args.friction:
