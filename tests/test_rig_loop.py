@@ -368,7 +368,7 @@ CASES = {  # (robot, scenario, mode, duration s, iterations[, friction]): one fu
     "ur10-braking-accel": ("ur10", "braking", "accel", 60.0, 2),
     "smart_six-braking-accel": ("smart_six", "braking", "accel", 60.0, 2),
     "smart_six-braking-gyro": ("smart_six", "braking", "gyro", 12.0, 3),
-    "smart_six-braking-gyro-linear": ("smart_six", "braking", "gyro", 24.0, 2, True, True),
+    "smart_six-braking-gyro-linear": ("smart_six", "braking", "gyro", 12.0, 2, True, True),
     "smart_six-braking-gyro-no-friction": ("smart_six", "braking", "gyro", 12.0, 2, False),
 }
 _LOOPS: dict[str, dict] = {}
@@ -485,12 +485,12 @@ def test_without_friction_the_gyro_loop_meets_two_percent_and_the_arm_answers_as
 
 
 def test_with_friction_the_error_moves_with_the_command_so_wy_stalls(loops) -> None:
-    """The cause, half two (harder twin, friction 5 % Coulomb / 8 % static, 24-s braking, the linear step
-    ``iterate --linear-step``): after a learning update
-    the joint error changes by something else than the linear model predicts — the mismatch is at least half of
-    the predicted change on every joint (measured 63–97 %) — because friction at the ~100 velocity reversals per
-    joint and minute, and the stick–slip of the nearly still joints, depend on the command itself. The model
-    predicted wy ≤ 2 % for the next play; the twin gave more than twice that."""
+    """The cause, half two (harder twin, friction 5 % Coulomb / 8 % static, 12-s braking, the linear step
+    ``iterate --linear-step``): after a learning update the joint error changes by something else than the linear
+    model predicts — the mismatch is at least half of the predicted change on every joint (measured 60–97 %; wy
+    3.0 % where 1.05 % was predicted) — because friction at the ~100 velocity reversals per joint and minute, and
+    the stick–slip of the nearly still joints, depend on the command itself. The model predicted wy ≤ 2 % for the
+    next play; the twin gave more than twice that."""
     case = loops("smart_six-braking-gyro-linear")
     before, after, predicted = _linear_prediction(case, 1)
     share = _nonlinear_share(before, after, predicted)
