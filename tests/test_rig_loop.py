@@ -575,12 +575,13 @@ def test_the_iteration_table_is_one_set_of_rows_for_the_cli_and_the_tab() -> Non
               "verdict_basis": {"text": "measured (meas_* = …)"}}
     table = iteration_table(report)
     assert table.rows == (("0", "-1.50", "15.0", "5.0000", "2.0000", "1.23 %", "n/a", "0.988", "n/a"),)
-    assert "√Σ RMS² over joints" in table.header[3]
+    assert table.header[3] == "joint error (mrad)" and "√(Σ_j RMS_j²) over the joints" in table.definition
     text = summary_lines(report)
     assert text.splitlines()[1] == " | ".join(table.rows[0])
     assert "FAIL measured (meas_* = …)" in text and "  fail: wy: no figure" in text and "warning: learning" in text
     markdown = table.markdown()
     assert "| " + " | ".join(table.rows[0]) + " |" in markdown and "**FAIL** — measured" in markdown
+    assert table.definition in text and table.definition in markdown
 
 
 # ----------------------------------------------------------------------------------- gains, CLI refusals

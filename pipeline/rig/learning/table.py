@@ -15,8 +15,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-JOINT_NORM = "√Σ RMS² over joints"
-"""How the per-joint RMS figures of a row are combined into one (see the module docstring)."""
+DEFINITION = ("joint error and update (mrad): √(Σ_j RMS_j²) over the joints, the RMS over time of the joint-vector "
+              "norm; NRMSE without time shift and energetic coherence 0.2–10 Hz of the measured IMU (the meas "
+              "columns) against the reference")
+"""The line under the table that says how its figures are made (see the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -25,13 +27,14 @@ class IterationTable:
 
     header: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
+    definition: str
     verdict: str
     failures: tuple[str, ...]
     warnings: tuple[str, ...]
 
     def text(self) -> str:
         """Plain text for a terminal: cells joined by " | ", then the verdict, failures and warnings."""
-        lines = [" | ".join(self.header), *(" | ".join(row) for row in self.rows), self.verdict]
+        lines = [" | ".join(self.header), *(" | ".join(row) for row in self.rows), self.definition, self.verdict]
         lines += [f"  fail: {text}" for text in self.failures]
         lines += [f"  warning: {text}" for text in self.warnings]
         return "\n".join(lines)
@@ -41,7 +44,7 @@ class IterationTable:
         lines = ["| " + " | ".join(self.header) + " |", "|" + "---|" * len(self.header)]
         lines += ["| " + " | ".join(row) + " |" for row in self.rows]
         passed, _, basis = self.verdict.partition(" ")
-        return "\n".join([*lines, "", f"**{passed}** — {basis}"])
+        return "\n".join([*lines, "", self.definition, "", f"**{passed}** — {basis}"])
 
 
 def joint_norm(per_joint: list[float]) -> float:
@@ -61,8 +64,8 @@ def iteration_table(report: dict) -> IterationTable:
     """The :class:`IterationTable` of a report written by ``iterate`` (a report without a loop gives no rows)."""
     loop = report.get("loop", {})
     judged = list(report.get("metrics", {}).get("judged_channels", []))
-    header = ("iter", "offset (ms)", "Q cutoff (Hz)", f"joint error (mrad, {JOINT_NORM})",
-              f"update (mrad, {JOINT_NORM})", *(f"{c} NRMSE" for c in judged), *(f"{c} coh." for c in judged))
+    header = ("iter", "offset (ms)", "Q cutoff (Hz)", "joint error (mrad)", "update (mrad)",
+              *(f"{c} NRMSE" for c in judged), *(f"{c} coh." for c in judged))
     rows = []
     for entry in loop.get("iterations", []):
         cells = [str(entry["iteration"]), f"{1000 * entry['offset_s']:+.2f}", f"{entry['q_cutoff_hz']:.1f}",
@@ -73,5 +76,5 @@ def iteration_table(report: dict) -> IterationTable:
         rows.append(tuple(cells))
     verdict = report.get("verdict", {})
     basis = report.get("verdict_basis", {}).get("text", "")
-    return IterationTable(header, tuple(rows), f"{'PASS' if verdict.get('passed') else 'FAIL'} {basis}",
+    return IterationTable(header, tuple(rows), DEFINITION, f"{'PASS' if verdict.get('passed') else 'FAIL'} {basis}",
                           tuple(verdict.get("failures", ())), tuple(verdict.get("warnings", ())))
