@@ -420,6 +420,7 @@ def test_the_loop_in_gyro_mode_on_the_harder_twin_meets_two_percent(loops) -> No
     case = loops("smart_six-braking-gyro")
     history = _history(case)
     assert all(entry["learning_step"]["kind"] == "friction-aware" for entry in history)
+    assert "np." not in history[0]["learning_step"]["text"] and "joints [" in history[0]["learning_step"]["text"]
     last = case["logs"][-1]
     run = load_run(case["folders"][0], with_imu=True)
     ideal = np.asarray(run.ideal)

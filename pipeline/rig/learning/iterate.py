@@ -170,7 +170,7 @@ def _step_entry(update: LearningUpdate) -> dict[str, Any]:
     solved = update.friction
     if solved is None:
         return {"kind": "linear", "text": "linear step u + L·e"}
-    joints = [j + 1 for j in np.flatnonzero(solved.reversal.kept)]
+    joints = [int(j) + 1 for j in np.flatnonzero(solved.reversal.kept)]
     return {
         "kind": "friction-aware" if joints else "linear",
         "text": (f"friction-aware: reversal error on joints {joints}, creeping joints not pushed, "
