@@ -312,6 +312,28 @@ def test_the_friction_aware_step_solves_for_reversals_the_linear_step_assumes_re
                                                       check_measured=False).command)
 
 
+def test_a_joint_that_got_worse_goes_halfway_back() -> None:
+    """The step-size safeguard by hand: joint 1's speed error grew from the play before (its measured joint now
+    oscillates at 2 Hz where before it had half the amplitude), joint 2's fell; joint 1's next command is the
+    midpoint of the two last commands, joint 2 keeps the learned one."""
+    from pipeline.rig.learning.safeguard import step_back
+
+    t = np.arange(3000) * PERIOD
+    ideal = np.zeros((3000, 2))
+    wobble = np.sin(2 * np.pi * 2.0 * t)
+    previous_measured = np.column_stack([1e-5 * wobble, 4e-5 * wobble])
+    measured = np.column_stack([2e-5 * wobble, 1e-5 * wobble])
+    previous_command = np.full((3000, 2), 1.0)
+    played = np.full((3000, 2), 3.0)
+    candidate = np.full((3000, 2), 7.0)
+    back = step_back(ideal, played, measured, previous_command, previous_measured, candidate, PERIOD)
+    assert back.joints == (0,)
+    np.testing.assert_array_equal(back.command[:, 0], 2.0)
+    np.testing.assert_array_equal(back.command[:, 1], 7.0)
+    speed = 2 * np.pi * 2.0 * np.array([2e-5, 1e-5]) / np.sqrt(2)  # RMS of the derivative of a sine
+    np.testing.assert_allclose(back.speed_error_rms, speed, rtol=1e-3)
+
+
 # ------------------------------------------------------------------------------ the loop on the digital twin
 # The twin (pipeline/rig/twin) is coupled rigid-body dynamics with armature, Coulomb + viscous + Stribeck friction,
 # a cascaded servo with feed-forward from a ±20 % inertia model, torque saturation, delay and encoder

@@ -33,6 +33,7 @@ from pipeline.rig.learning.align import Alignment, align
 from pipeline.rig.learning.friction import FrictionAware
 from pipeline.rig.learning.ilc import LearningUpdate, Uncertainty, learn
 from pipeline.rig.learning.readers import LogFormat, MeasuredLog, read_measured
+from pipeline.rig.learning.safeguard import StepBack, step_back
 from pipeline.rig.tracking import TrackingModel, simulate_tracking
 
 
@@ -184,6 +185,23 @@ def _step_entry(update: LearningUpdate) -> dict[str, Any]:
     }
 
 
+def _previous_play(joints_path: Path, names: tuple[str, ...]) -> dict[str, np.ndarray] | None:
+    """The command played before (``cp_*``) and its measured joints (``qm_*``) of a folder ``iterate`` wrote; None
+    for a run folder of ``workbench run`` (no play before)."""
+    from pipeline.programs.rundir import read_blocks
+
+    blocks = read_blocks(joints_path, {"command": [f"cp_{n}" for n in names], "measured": [f"qm_{n}" for n in names]})
+    return blocks if len(blocks) == 2 else None
+
+
+def _step_back_entry(back: StepBack | None) -> dict[str, Any] | None:
+    """Which joints went halfway back, with the speed errors that decided it (None on the first iteration)."""
+    if back is None:
+        return None
+    return {"joints": [j + 1 for j in back.joints], "speed_error_rms_rad_s": back.speed_error_rms.tolist(),
+            "previous_speed_error_rms_rad_s": back.previous_speed_error_rms.tolist()}
+
+
 def _imu(robot: Any, t: np.ndarray, q: np.ndarray, period: float) -> np.ndarray:
     from pipeline.kinematics.imu import virtual_imu
 
@@ -263,6 +281,7 @@ def iterate(
     gain: float = 1.0,
     identify_from_run: bool = True,
     friction: FrictionAware | None = DEFAULT_FRICTION,
+    safeguard: bool = True,
 ) -> Iteration:
     """One iteration (see the module docstring). ``out_dir`` None: compute and check, write nothing.
 
@@ -272,7 +291,9 @@ def iterate(
     ``identify_from_run``: on the first iteration without ``rig_file``, fit the tracking model to the played
     command and the measured joints (:func:`identified_from_run`) and keep it for the next iterations (report.json
     ``loop.tracking``); False: the run's own model. ``friction``: the friction-aware step's settings
-    (:mod:`pipeline.rig.learning.friction`); None: the linear step u + L·e alone.
+    (:mod:`pipeline.rig.learning.friction`); None: the linear step u + L·e alone. ``safeguard``: a joint whose
+    error grew since the play before goes halfway back (:mod:`pipeline.rig.learning.safeguard`; needs DIR to be
+    written by ``iterate``, whose ``cp_*`` is the command played before).
     """
     from pipeline.files.params import params_from_dict
     from pipeline.kinematics.robots import load_robot
@@ -321,6 +342,12 @@ def iterate(
     update = learn(ideal, played, aligned.measured, run.period, learning, plant, names, feedforward=feedforward,
                    max_cutoff_hz=params.rig.precompensation_cutoff, uncertainty=uncertainty, gain=gain,
                    friction=friction)
+    previous = _previous_play(header.table("joints"), names) if safeguard else None
+    back = None if previous is None else step_back(ideal, played, aligned.measured, previous["command"],
+                                                   previous["measured"], update.command, run.period)
+    if back is not None and back.joints:
+        update = dataclasses.replace(update, command=back.command,
+                                     update_rms=np.sqrt(np.mean((back.command - played) ** 2, axis=0)))
     check = _check_command(robot, run, update.command, run.payload if run.payload is not None else
                            params.rig.payload)
 
@@ -330,11 +357,11 @@ def iterate(
     # the next play as the model sees it: what the arm did plus the model's response to the change of command (a
     # repeatable disturbance stays in it; P̂·u_{k+1} alone would drop it); with the friction-aware step the model's
     # reversal error moves with the command: d + P̂_f(u_{k+1})
-    if update.friction is not None:
-        predicted_next = update.friction.predicted
-    else:
-        predicted_next = aligned.measured + (simulate_tracking(plant, update.command, run.period)
-                                             - simulate_tracking(plant, played, run.period))
+    predicted_next = aligned.measured + (simulate_tracking(plant, update.command, run.period)
+                                         - simulate_tracking(plant, played, run.period))
+    if update.friction is not None:  # per joint: the tracking model is one filter per joint
+        solved = [j for j in range(len(names)) if back is None or j not in back.joints]
+        predicted_next[:, solved] = update.friction.predicted[:, solved]
     predicted_imu_next = _imu(robot, run.t, predicted_next, run.period)
     ideal_imu = _imu(robot, run.t, ideal, run.period)
     channels, spectra = signal_metrics(reference, measured_imu, rate, params.metrics)
@@ -367,6 +394,7 @@ def iterate(
         "convergence": update.check.to_dict(),
         "learning_model": model_name if learning_model is None else "given by the caller",
         "learning_step": _step_entry(update),
+        "stepped_back": _step_back_entry(back),
         "predicted_next": {name: predicted_channels[name].nrmse for name in MODE_CHANNELS[params.mode]},
         "model_departure": departure,
         "verdict_passed": judged.passed,
@@ -390,6 +418,7 @@ def iterate(
                    "tracking model with the reversal error fitted on this play (P̂ alone with the linear step)",
             "qm_": "the joints measured while the previous command (the source run's cmd_) was played, aligned",
             "ff_": "the model's command of the first run: the learned part of cmd_ is cmd_ − ff_",
+            "cp_": "the command played (the source run's cmd_), whose measurement is qm_",
             "meas_": "the virtual IMU of qm_: what the arm gave (the verdict is judged on it)",
             "rig_": "the virtual IMU of qa_: the model's prediction of the IMU of the next play",
         },
@@ -417,9 +446,9 @@ def write_iteration(result: Iteration, joint_names: tuple[str, ...], out_dir: st
     if target.exists() and (not target.is_dir() or (any(target.iterdir()) and not (target / "report.json").is_file())):
         raise InputError(f"--out: {target} exists and is not a run folder; choose a new folder")
     period = float(result.t[1] - result.t[0])
-    joint_header = ["t", *(f"{p}{n}" for p in ("q_", "dq_", "cmd_", "qa_", "qm_", "ff_") for n in joint_names)]
+    joint_header = ["t", *(f"{p}{n}" for p in ("q_", "dq_", "cmd_", "qa_", "qm_", "ff_", "cp_") for n in joint_names)]
     joint_columns = [result.t, result.ideal, _dq(result.ideal, period), result.update.command,
-                     result.predicted_next, result.alignment.measured, result.feedforward]
+                     result.predicted_next, result.alignment.measured, result.feedforward, result.played]
     imu_header = ["t", *(f"{p}{c}" for p in ("ref_", "rep_", "rig_", "meas_") for c in CHANNELS)]
     imu_columns = [result.t, result.reference, result.ideal_imu, result.predicted_imu_next, result.measured_imu]
     report = dict(result.report)
