@@ -2,7 +2,7 @@
 
     workbench iterate --run DIR --measured LOG --out DIR2 [--rig rig.json] [--offset S]
                       [--measured-format auto|csv|rtde|rosbag2|c4g] [--bandwidth-uncertainty 0.3]
-                      [--delay-uncertainty 0.004] [--gain 1] [--linear-step] [--no-step-back]
+                      [--delay-uncertainty 0.004] [--gain 1] [--linear-step] [--step-back]
                       [--imu REC]
 """
 
@@ -34,8 +34,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gain", type=float, default=1.0, help="learning gain on the model inverse (default 1)")
     p.add_argument("--linear-step", action="store_true", help="the linear update u + L·e alone, without the "
                    "friction-aware model (reversal error, creeping joints not pushed)")
-    p.add_argument("--no-step-back", action="store_true", help="learn on every joint, also one whose error grew "
-                   "since the play before (default: that joint goes halfway back to the command before)")
+    p.add_argument("--step-back", action="store_true", help="a joint whose speed error grew by more than 10 %% "
+                   "since the play before goes halfway back to the command before (default: off)")
     p.add_argument("--imu", help="a trusted reference IMU recording as the error signal (not implemented yet)")
     p.add_argument("--quiet", action="store_true", help="print only the written folder")
 
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
                      measured_format=args.measured_format,
                      uncertainty=Uncertainty(args.bandwidth_uncertainty, args.delay_uncertainty), gain=args.gain,
                      identify_from_run=not args.no_fit, friction=None if args.linear_step else DEFAULT_FRICTION,
-                     safeguard=not args.no_step_back)
+                     safeguard=args.step_back)
     if not args.quiet:
         print(summary_lines(result.report))
     print(f"wrote {args.out}")

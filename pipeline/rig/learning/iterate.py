@@ -281,7 +281,7 @@ def iterate(
     gain: float = 1.0,
     identify_from_run: bool = True,
     friction: FrictionAware | None = DEFAULT_FRICTION,
-    safeguard: bool = True,
+    safeguard: bool = False,
 ) -> Iteration:
     """One iteration (see the module docstring). ``out_dir`` None: compute and check, write nothing.
 
@@ -291,9 +291,9 @@ def iterate(
     ``identify_from_run``: on the first iteration without ``rig_file``, fit the tracking model to the played
     command and the measured joints (:func:`identified_from_run`) and keep it for the next iterations (report.json
     ``loop.tracking``); False: the run's own model. ``friction``: the friction-aware step's settings
-    (:mod:`pipeline.rig.learning.friction`); None: the linear step u + L·e alone. ``safeguard``: a joint whose
-    error grew since the play before goes halfway back (:mod:`pipeline.rig.learning.safeguard`; needs DIR to be
-    written by ``iterate``, whose ``cp_*`` is the command played before).
+    (:mod:`pipeline.rig.learning.friction`); None: the linear step u + L·e alone. ``safeguard`` (off by default,
+    see :mod:`pipeline.rig.learning.safeguard` for why): a joint whose error grew since the play before goes
+    halfway back (needs DIR to be written by ``iterate``, whose ``cp_*`` is the command played before).
     """
     from pipeline.files.params import params_from_dict
     from pipeline.kinematics.robots import load_robot

@@ -8,6 +8,13 @@ whatever the model says; the next command of that joint is then the midpoint of 
 backtracking line search along the last update, per joint), not a new learning step. Measured with a scratch
 version that kept the best command so far: wy 19.4 → 18.4 → 14.9 → 13.9 → 12.9 % on the same case.
 
+**Off by default** (``iterate(safeguard=True)``, ``workbench iterate --step-back``): in the full bench
+(``bench/rig_loop.py --iterations 5``, 60-s runs) it helped SMART SiX traction gyro (wy 12.4 % at the fifth play
+against 38.8 %) but broke the robustness case, UR10 traction accel with the friction doubled after identify: fy
+2.60 → 1.84 → 3.46 → 6.21 % over plays 2–5 against 2.62 → 1.85 → 1.53 → 1.56 % without it (the midpoint of two
+commands is not between their results when the joints stick and slip), and UR10 braking gyro ended at wy 4.59 %
+against 4.03 %.
+
 The measure of "worse" is a growth of more than :data:`WORSE_RATIO` of the RMS of the joint's speed error (the
 joint error differenced): it is what the gyro sees directly, and the reversal spikes of stick–slip show in it
 before they show in the angle.
