@@ -435,7 +435,7 @@ def test_the_loop_in_gyro_mode_on_the_harder_twin_meets_two_percent(loops) -> No
     updates wx/wy/wz ≤ 2 % on the play of the last command — judged twice: on the FK of the measured joints
     (meas_*, what the verdict uses) and on the twin's own gyro (its true joints and speeds, not through the
     encoder or the loop's kinematics: the independent oracle); wy falls at every play (measured 9.74 → 2.72 →
-    2.48 → 1.80 %; the linear step on the same case: see the README's loop table)."""
+    2.48 → 1.80 %; the linear step, ``--linear-step``, gives 2.41 % after three updates on the same case)."""
     from pipeline.evaluation.metrics import MetricsParams, signal_metrics
     from pipeline.programs.rundir import load_run
 
