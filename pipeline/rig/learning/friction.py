@@ -47,8 +47,9 @@ from pipeline.rig.tracking import TrackingModel, simulate_tracking
 @dataclass(frozen=True)
 class FrictionAware:
     """Settings of the friction-aware step (engineering choices, each measured on the harder twin, issue 18:
-    SMART SiX braking gyro 60 s, wy after five updates 7.15 % linear; sign speed 1e-3 → 3.13 %, 3e-4 → 2.98 %;
-    creep speed 0.25e-3 → 3.31 %, 0.5e-3 → 2.98 %, 1e-3 → 4.09 %, 2e-3 → worse; no creep weight 5.04 %)."""
+    SMART SiX braking gyro 60 s, wy after five updates; the linear step: 7.8 %; sign speed 1e-3 → 3.13 %, 3e-4 →
+    2.98 %, 1e-4 → 3.14 %; creep speed 0.25e-3 → 3.31 %, 0.5e-3 → 2.98 %, 1e-3 → 4.09 % (sign speed 1e-3); without
+    the creep weight 5.04 %, the creep weight alone 5.01 % (2e-3: 7.70 %))."""
 
     sign_speed: float = 3e-4  # rad/s, v_σ of the reversal model's tanh(v/v_σ) (0.017 °/s)
     creep_speed: float = 5e-4  # rad/s, v_c of the learning weight (0.03 °/s)
