@@ -2,7 +2,8 @@
 
     workbench iterate --run DIR --measured LOG --out DIR2 [--rig rig.json] [--offset S]
                       [--measured-format auto|csv|rtde|rosbag2|c4g] [--bandwidth-uncertainty 0.3]
-                      [--delay-uncertainty 0.004] [--gain 1] [--imu REC]
+                      [--delay-uncertainty 0.004] [--gain 1] [--linear-step] [--step-back]
+                      [--imu REC]
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-fit", action="store_true", help="learn with the run's own rig model instead of one "
                    "fitted to the first measured run")
     p.add_argument("--gain", type=float, default=1.0, help="learning gain on the model inverse (default 1)")
+    p.add_argument("--linear-step", action="store_true", help="the linear update u + L·e alone, without the "
+                   "friction-aware model (reversal error, creeping joints not pushed)")
+    p.add_argument("--step-back", action="store_true", help="a joint whose speed error grew by more than 10 %% "
+                   "since the play before goes halfway back to the command before (default: off)")
     p.add_argument("--imu", help="a trusted reference IMU recording as the error signal (not implemented yet)")
     p.add_argument("--quiet", action="store_true", help="print only the written folder")
 
@@ -38,7 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run one iteration; returns the exit code (0 written; bad input raises a WorkbenchError: exit 2)."""
     from pipeline.rig.learning.ilc import Uncertainty
-    from pipeline.rig.learning.iterate import iterate
+    from pipeline.rig.learning.iterate import DEFAULT_FRICTION, iterate
 
     if args.imu is not None:
         raise InputError("--imu: learning from a reference IMU recording is not implemented yet; iterate on the "
@@ -50,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
     result = iterate(args.run, args.measured, args.out, rig_file=args.rig, offset=args.offset,
                      measured_format=args.measured_format,
                      uncertainty=Uncertainty(args.bandwidth_uncertainty, args.delay_uncertainty), gain=args.gain,
-                     identify_from_run=not args.no_fit)
+                     identify_from_run=not args.no_fit, friction=None if args.linear_step else DEFAULT_FRICTION,
+                     safeguard=args.step_back)
     if not args.quiet:
         print(summary_lines(result.report))
     print(f"wrote {args.out}")
@@ -58,26 +64,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summary_lines(report: dict) -> str:
-    """The iteration table and the verdict of a report written by ``iterate`` (text, one line per iteration)."""
-    loop = report["loop"]
-    judged = report["metrics"]["judged_channels"]
-    rows = []
-    header = ["iter", "offset ms", "Q cutoff Hz", "joint RMS err mrad (max)", "update mrad (max)"]
-    header += [f"{c} NRMSE %" for c in judged] + [f"{c} coh" for c in judged]
-    rows.append(" | ".join(header))
-    for entry in loop["iterations"]:
-        cells = [str(entry["iteration"]), f"{1000 * entry['offset_s']:+.2f}", f"{entry['q_cutoff_hz']:.2f}",
-                 f"{1000 * max(entry['joint_rms_error_rad']):.4f}", f"{1000 * max(entry['update_rms_rad']):.4f}"]
-        for c in judged:
-            value = entry["channels"][c]["nrmse"]
-            cells.append("n/a" if value is None else f"{100 * value:.2f}")
-        for c in judged:
-            value = entry["channels"][c]["energetic_coherence"]
-            cells.append("n/a" if value is None else f"{value:.3f}")
-        rows.append(" | ".join(cells))
-    verdict = report["verdict"]
-    lines = [*rows, f"{'PASS' if verdict['passed'] else 'FAIL'} {report['verdict_basis']['text']}"]
-    lines += [f"  fail: {text}" for text in verdict["failures"]]
-    lines += [f"  warning: {text}" for text in verdict["warnings"]]
-    return "\n".join(lines)
+    """The iteration table and the verdict of a report written by ``iterate`` (text, one line per iteration; the
+    rows are :func:`pipeline.rig.learning.table.iteration_table`'s, the tab's too)."""
+    from pipeline.rig.learning.table import iteration_table
 
+    return iteration_table(report).text()

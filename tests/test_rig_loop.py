@@ -255,6 +255,85 @@ def test_the_learning_step_on_the_model_itself_inverts_it() -> None:
     assert all(value < 1.0 for value in update.check.worst)
 
 
+def test_the_creep_weight_is_its_closed_form_at_constant_speeds() -> None:
+    """w = v²/(v² + v_c²) of the ideal speed: a joint at constant speed v_c has w = 1/2, at 3·v_c 9/10, at rest 0;
+    joints without a reversal term keep w = 1."""
+    from pipeline.rig.learning.friction import FrictionAware, creep_weight
+
+    settings = FrictionAware()
+    t = np.arange(2000) * PERIOD
+    speeds = np.array([settings.creep_speed, 3 * settings.creep_speed, 0.0, 0.0, 0.01, 0.0])
+    ideal = t[:, None] * speeds[None, :]
+    weight = creep_weight(ideal, PERIOD, np.array([True, True, True, False, True, False]), settings)
+    np.testing.assert_allclose(weight[200:-200, :3], [[0.5, 0.9, 0.0]] * 1600, atol=1e-12)
+    np.testing.assert_allclose(weight[:, 3], 1.0)
+    assert weight[1000, 4] == pytest.approx(0.01**2 / (0.01**2 + settings.creep_speed**2))
+
+
+def _reversing_plant(command: np.ndarray, amplitude: float) -> np.ndarray:
+    """A synthetic arm: the linear model plus a Coulomb reversal error of size ``amplitude`` on joint 1, driven by
+    the sign of its own (linear) speed — the reversal model's structure (4 Hz, off its fit grid)."""
+    from pipeline.rig.reversal import ReversalModel, reversal_error
+
+    linear = simulate_tracking(MODEL, command, PERIOD)
+    model = ReversalModel((amplitude, 0.0, 0.0, 0.0, 0.0, 0.0), (4.0,) * 6)
+    return linear + reversal_error(model, linear, PERIOD, 3e-4)
+
+
+def test_the_friction_aware_step_solves_for_reversals_the_linear_step_assumes_repeat() -> None:
+    """An arm with a reversal error (a = 50 µrad on joint 1; a slow sine reverses it every 2.5 s): the linear step
+    assumes the reversal error repeats, but the update shifts the reversals, so the next play misses; the
+    friction-aware step solves for the command on the model with the error moving. Its next play on that arm is
+    closer to the ideal than the linear step's, by at least 2× on joint 1 (measured 4.4×: 0.70 against
+    3.1 µrad RMS), and the model's prediction of that play is within a quarter of the linear miss. On a linear
+    arm (no reversal error) it finds no reversal term and is the linear step, bit for bit."""
+    from pipeline.rig.learning.friction import FrictionAware
+
+    t = np.arange(10000) * PERIOD
+    ideal = _motion(10000, seed=3)
+    ideal[:, 0] = 0.02 * np.sin(2 * np.pi * 0.2 * t)
+    measured = _reversing_plant(ideal, 50e-6)
+    linear = learn(ideal, ideal, measured, PERIOD, MODEL, MODEL, UR_NAMES, check_measured=False)
+    aware = learn(ideal, ideal, measured, PERIOD, MODEL, MODEL, UR_NAMES, check_measured=False,
+                  friction=FrictionAware())
+    assert aware.friction is not None and aware.friction.reversal.kept[0]
+    inner = slice(1000, -1000)
+    rms = {name: float(np.sqrt(np.mean((ideal - _reversing_plant(update.command, 50e-6))[inner, 0] ** 2)))
+           for name, update in (("linear", linear), ("aware", aware))}
+    assert rms["aware"] < 0.5 * rms["linear"], rms
+    # the model's own prediction of that play is what the arm gives (the arm here is of the model's form)
+    missed = aware.friction.predicted[inner, 0] - _reversing_plant(aware.command, 50e-6)[inner, 0]
+    assert float(np.sqrt(np.mean(missed**2))) < 0.25 * rms["linear"]
+    plain = simulate_tracking(MODEL, ideal, PERIOD)
+    same = learn(ideal, ideal, plain, PERIOD, MODEL, MODEL, UR_NAMES, check_measured=False,
+                 friction=FrictionAware())
+    assert same.friction is not None and not same.friction.reversal.any
+    np.testing.assert_array_equal(same.command, learn(ideal, ideal, plain, PERIOD, MODEL, MODEL, UR_NAMES,
+                                                      check_measured=False).command)
+
+
+def test_a_joint_that_got_worse_goes_halfway_back() -> None:
+    """The step-size safeguard by hand: joint 1's speed error grew from the play before (its measured joint now
+    oscillates at 2 Hz where before it had half the amplitude), joint 2's fell; joint 1's next command is the
+    midpoint of the two last commands, joint 2 keeps the learned one."""
+    from pipeline.rig.learning.safeguard import step_back
+
+    t = np.arange(3000) * PERIOD
+    ideal = np.zeros((3000, 2))
+    wobble = np.sin(2 * np.pi * 2.0 * t)
+    previous_measured = np.column_stack([1e-5 * wobble, 4e-5 * wobble])
+    measured = np.column_stack([2e-5 * wobble, 1e-5 * wobble])
+    previous_command = np.full((3000, 2), 1.0)
+    played = np.full((3000, 2), 3.0)
+    candidate = np.full((3000, 2), 7.0)
+    back = step_back(ideal, played, measured, previous_command, previous_measured, candidate, PERIOD)
+    assert back.joints == (0,)
+    np.testing.assert_array_equal(back.command[:, 0], 2.0)
+    np.testing.assert_array_equal(back.command[:, 1], 7.0)
+    speed = 2 * np.pi * 2.0 * np.array([2e-5, 1e-5]) / np.sqrt(2)  # RMS of the derivative of a sine
+    np.testing.assert_allclose(back.speed_error_rms, speed, rtol=1e-3)
+
+
 # ------------------------------------------------------------------------------ the loop on the digital twin
 # The twin (pipeline/rig/twin) is coupled rigid-body dynamics with armature, Coulomb + viscous + Stribeck friction,
 # a cascaded servo with feed-forward from a ±20 % inertia model, torque saturation, delay and encoder
@@ -273,10 +352,10 @@ def _write_log(path: Path, t: np.ndarray, q: np.ndarray, names: tuple[str, ...])
 
 
 def _loop(folder: Path, robot: str, scenario: str, mode: str, duration: float, iterations: int,
-          friction: bool = True) -> dict:
+          friction: bool = True, linear_step: bool = False) -> dict:
     """Run, then ``iterations`` times: play on the twin (``friction`` False: the same twin without friction),
-    write the joint log, iterate; finally play the last command once more. Returns the reports, the twin logs, the
-    played commands and the folders."""
+    write the joint log, iterate (``linear_step``: the linear update alone, ``iterate(friction=None)``); finally
+    play the last command once more. Returns the reports, the twin logs, the played commands and the folders."""
     from app.cli import main
     from pipeline.programs.rundir import load_run
     from pipeline.rig.learning.iterate import iterate
@@ -299,7 +378,8 @@ def _loop(folder: Path, robot: str, scenario: str, mode: str, duration: float, i
             break
         names = tuple(json.loads((folders[-1] / "report.json").read_text())["robot"]["joint_names"])
         path = _write_log(folder / f"log{k}.csv", log.t, log.q, names)
-        result = iterate(folders[-1], path, folder / f"it{k + 1}", offset=0.0)
+        step = {"friction": None} if linear_step else {}
+        result = iterate(folders[-1], path, folder / f"it{k + 1}", offset=0.0, **step)
         reports.append(result.report)
         folders.append(folder / f"it{k + 1}")
     return {"reports": reports, "logs": logs, "commands": commands, "folders": folders, "twin": twin}
@@ -309,7 +389,8 @@ CASES = {  # (robot, scenario, mode, duration s, iterations[, friction]): one fu
     # the rest (the whole matrix, 60 s each, 5 iterations, both twin variants: bench/rig_loop.py)
     "ur10-braking-accel": ("ur10", "braking", "accel", 60.0, 2),
     "smart_six-braking-accel": ("smart_six", "braking", "accel", 60.0, 2),
-    "smart_six-braking-gyro": ("smart_six", "braking", "gyro", 24.0, 2),
+    "smart_six-braking-gyro": ("smart_six", "braking", "gyro", 12.0, 3),
+    "smart_six-braking-gyro-linear": ("smart_six", "braking", "gyro", 12.0, 2, True, True),
     "smart_six-braking-gyro-no-friction": ("smart_six", "braking", "gyro", 12.0, 2, False),
 }
 _LOOPS: dict[str, dict] = {}
@@ -349,18 +430,30 @@ def test_the_loop_converges_on_the_harder_twin_in_accel_mode(loops, name: str) -
     assert loops(name)["reports"][-1]["verdict_basis"]["basis"] == "measured"
 
 
-def test_the_loop_in_gyro_mode_on_the_harder_twin(loops) -> None:
-    """Gyro mode (SMART SiX braking, 24 s): wx and wz reach ≤ 2 %; wy improves by a third but stays above 2 %
-    (it stalls at 6–9 % in 60-s runs on the harder twin: the friction error moves with the command, see the next
-    two tests) — this test states what the loop achieves, the issue's 2 % on wy is not met with friction."""
-    history = _history(loops("smart_six-braking-gyro"))
-    errors = _joint_errors(history)
-    assert errors[-1] < 0.2 * errors[0]
-    final = history[-1]["channels"]
-    for channel in ("wx", "wz"):
-        assert final[channel]["nrmse"] <= 0.02, (channel, [e["channels"][channel]["nrmse"] for e in history])
-        assert final[channel]["energetic_coherence"] >= 0.95
-    assert final["wy"]["nrmse"] < 0.67 * history[0]["channels"]["wy"]["nrmse"]
+def test_the_loop_in_gyro_mode_on_the_harder_twin_meets_two_percent(loops) -> None:
+    """Gyro mode with friction (SMART SiX braking, 12 s, harder twin, the friction-aware step): after three
+    updates wx/wy/wz ≤ 2 % on the play of the last command — judged twice: on the FK of the measured joints
+    (meas_*, what the verdict uses) and on the twin's own gyro (its true joints and speeds, not through the
+    encoder or the loop's kinematics: the independent oracle); wy falls at every play (measured 9.74 → 2.72 →
+    2.48 → 1.80 %; the linear step, ``--linear-step``, gives 2.41 % after three updates on the same case)."""
+    from pipeline.evaluation.metrics import MetricsParams, signal_metrics
+    from pipeline.programs.rundir import load_run
+
+    case = loops("smart_six-braking-gyro")
+    history = _history(case)
+    assert all(entry["learning_step"]["kind"] == "friction-aware" for entry in history)
+    assert "np." not in history[0]["learning_step"]["text"] and "joints [" in history[0]["learning_step"]["text"]
+    last = case["logs"][-1]
+    run = load_run(case["folders"][0], with_imu=True)
+    ideal = np.asarray(run.ideal)
+    measured = _gyro_nrmse(case, ideal - np.asarray(last.q))
+    own, _ = signal_metrics(np.asarray(run.reference_imu), last.readings, 1.0 / run.period, MetricsParams())
+    wy = [entry["channels"]["wy"]["nrmse"] for entry in history] + [measured["wy"]]
+    assert all(b < a for a, b in zip(wy, wy[1:], strict=False)), wy
+    for channel in ("wx", "wy", "wz"):
+        assert measured[channel] <= 0.02, (channel, measured)
+        assert own[channel].nrmse <= 0.02, (channel, own[channel].nrmse)
+        assert own[channel].energetic_coherence >= 0.95
 
 
 def _gyro_nrmse(case: dict, error: np.ndarray) -> dict[str, float]:
@@ -415,12 +508,13 @@ def test_without_friction_the_gyro_loop_meets_two_percent_and_the_arm_answers_as
 
 
 def test_with_friction_the_error_moves_with_the_command_so_wy_stalls(loops) -> None:
-    """The cause, half two (harder twin, friction 5 % Coulomb / 8 % static, 24-s braking): after a learning update
-    the joint error changes by something else than the linear model predicts — the mismatch is at least half of
-    the predicted change on every joint (measured 63–97 %) — because friction at the ~100 velocity reversals per
-    joint and minute, and the stick–slip of the nearly still joints, depend on the command itself. The model
-    predicted wy ≤ 2 % for the next play; the twin gave more than twice that."""
-    case = loops("smart_six-braking-gyro")
+    """The cause, half two (harder twin, friction 5 % Coulomb / 8 % static, 12-s braking, the linear step
+    ``iterate --linear-step``): after a learning update the joint error changes by something else than the linear
+    model predicts — the mismatch is at least half of the predicted change on every joint (measured 60–97 %; wy
+    3.0 % where 1.05 % was predicted) — because friction at the ~100 velocity reversals per joint and minute, and
+    the stick–slip of the nearly still joints, depend on the command itself. The model predicted wy ≤ 2 % for the
+    next play; the twin gave more than twice that."""
+    case = loops("smart_six-braking-gyro-linear")
     before, after, predicted = _linear_prediction(case, 1)
     share = _nonlinear_share(before, after, predicted)
     assert np.all(share > 0.5), share
@@ -485,6 +579,32 @@ def test_the_verdict_says_what_it_stands_on(loops) -> None:
     after = json.loads((case["folders"][-1] / "report.json").read_text())
     assert after["verdict_basis"]["text"].startswith("measured")
     assert after["verdict"] == after["metrics"]["verdict"]
+
+
+def test_the_iteration_table_is_one_set_of_rows_for_the_cli_and_the_tab() -> None:
+    """One definition of the joint error for both views: √(Σ_j RMS_j²) over the joints — per-joint RMS of
+    3 and 4 mrad give 5.0000 mrad (not the largest joint's 4, nor the sum 7); NRMSE in percent, coherence as is,
+    n/a where a channel has no figure. The CLI's text and the tab's markdown carry the same cells."""
+    from app.iterate_cli import summary_lines
+    from pipeline.rig.learning.table import iteration_table
+
+    entry = {"iteration": 0, "offset_s": -0.0015, "q_cutoff_hz": 15.0,
+             "joint_rms_error_rad": [0.003, 0.004, 0.0, 0.0, 0.0, 0.0],
+             "update_rms_rad": [0.0, 0.0, 0.0, 0.0, 0.0012, 0.0016],
+             "channels": {"wx": {"nrmse": 0.0123, "energetic_coherence": 0.9876},
+                          "wy": {"nrmse": None, "energetic_coherence": None}}}
+    report = {"loop": {"iterations": [entry]}, "metrics": {"judged_channels": ["wx", "wy"]},
+              "verdict": {"passed": False, "failures": ["wy: no figure"], "warnings": ["learning: a warning"]},
+              "verdict_basis": {"text": "measured (meas_* = …)"}}
+    table = iteration_table(report)
+    assert table.rows == (("0", "-1.50", "15.0", "5.0000", "2.0000", "1.23 %", "n/a", "0.988", "n/a"),)
+    assert table.header[3] == "joint error (mrad)" and "√(Σ_j RMS_j²) over the joints" in table.definition
+    text = summary_lines(report)
+    assert text.splitlines()[1] == " | ".join(table.rows[0])
+    assert "FAIL measured (meas_* = …)" in text and "  fail: wy: no figure" in text and "warning: learning" in text
+    markdown = table.markdown()
+    assert "| " + " | ".join(table.rows[0]) + " |" in markdown and "**FAIL** — measured" in markdown
+    assert table.definition in text and table.definition in markdown
 
 
 # ----------------------------------------------------------------------------------- gains, CLI refusals

@@ -30,8 +30,10 @@ import numpy as np
 from pipeline.errors import InputError, WorkbenchError
 from pipeline.evaluation.metrics import CHANNELS, MODE_CHANNELS, MetricsResult, signal_metrics, verdict
 from pipeline.rig.learning.align import Alignment, align
+from pipeline.rig.learning.friction import FrictionAware
 from pipeline.rig.learning.ilc import LearningUpdate, Uncertainty, learn
 from pipeline.rig.learning.readers import LogFormat, MeasuredLog, read_measured
+from pipeline.rig.learning.safeguard import StepBack, step_back
 from pipeline.rig.tracking import TrackingModel, simulate_tracking
 
 
@@ -103,14 +105,15 @@ def model_departure(predicted: dict[str, float | None] | None, channels: dict[st
     return {name: {"predicted": predicted.get(name), "measured": channels[name].nrmse} for name in judged}
 
 
-def departure_warnings(departure: dict[str, dict[str, float | None]] | None, gain: float) -> list[str]:
+def departure_warnings(departure: dict[str, dict[str, float | None]] | None, friction_aware: bool = True
+                       ) -> list[str]:
     """One warning line when a judged channel departed from the model's prediction (see :data:`DEPARTURE_FACTOR`).
 
-    Measured on the digital twin (issue 18): with friction at reversals the error after an update is not the
+    Measured on the digital twin (issue 18): with friction at reversals the error after a linear update is not the
     linear model's (the change departs from the predicted change by 63–165 % of it; 3–27 % without friction), so
-    the loop stalls above its target; a smaller learning gain reached further (UR10 traction, friction ×2: fy
-    2.83 % after four iterations with gain 0.7 against 3.28 % with 1; SMART SiX gyro braking: wy 5.6 % against
-    7.8 % after five)."""
+    the linear loop stalls above its target (SMART SiX gyro braking 60 s: wy 7.8 % after five updates; 5.6 % with
+    gain 0.7). The friction-aware step (:mod:`pipeline.rig.learning.friction`) reached 2.98 % there, and a smaller
+    gain made it worse (6.96 % with 0.7), so the advice depends on the step that was taken."""
     if not departure:
         return []
     departed = [(pair["measured"] / max(pair["predicted"], 1e-12), name, pair["predicted"], pair["measured"])
@@ -120,12 +123,18 @@ def departure_warnings(departure: dict[str, dict[str, float | None]] | None, gai
     if not departed:
         return []
     _, name, predicted, measured = max(departed)
-    advice = (f"; try a smaller learning gain (--gain 0.7; this one was {gain:g})" if gain > 0.75 else
-              "; more iterations or a better model of the rig (identify) are what is left")
+    if not friction_aware:
+        advice = "; iterate without --linear-step (the friction-aware step)"
+    else:
+        advice = "; more iterations, or a better model of the rig (identify), are what is left"
     return [f"learning: the arm departed from the model: {name} NRMSE measured {100 * measured:.2f} % where the "
             f"last iteration predicted {100 * predicted:.2f} % — the error moves with the command (friction at "
-            f"reversals, stick–slip), which a linear update does not remove in one step{advice}"]
+            f"reversals, stick–slip), which the update does not remove in one step{advice}"]
 
+
+DEFAULT_FRICTION = FrictionAware()
+"""The learning step ``iterate`` takes unless told otherwise: friction-aware (its settings' docstring has the
+measurements behind them)."""
 
 MIN_FIT_VAF = 99.0
 """% variance accounted for below which a joint keeps the run's model instead of the one fitted to the run."""
@@ -155,6 +164,42 @@ def identified_from_run(t: np.ndarray, played: np.ndarray, measured: np.ndarray,
     note = f"; joints {kept} keep {fallback_name}" if kept else ""
     model = TrackingModel(fit.model.delay, tuple(frequency), tuple(damping))
     return model, f"fitted to the first measured run (played cmd_ against the measured joints){note}"
+
+
+def _step_entry(update: LearningUpdate) -> dict[str, Any]:
+    """What the learning step was, for the iteration history."""
+    solved = update.friction
+    if solved is None:
+        return {"kind": "linear", "text": "linear step u + L·e"}
+    joints = [int(j) + 1 for j in np.flatnonzero(solved.reversal.kept)]
+    return {
+        "kind": "friction-aware" if joints else "linear",
+        "text": (f"friction-aware: reversal error on joints {joints}, creeping joints not pushed, "
+                 f"{len(solved.model_residual_rms)} inner iteration(s) on the model" if joints else
+                 "linear step u + L·e (no reversal error found in this play)"),
+        "reversal_error_rad": list(solved.reversal.model.amplitude),
+        "reversal_frequency_hz": list(solved.reversal.model.frequency),
+        "reversal_explains": solved.reversal.reduction.tolist(),
+        "model_residual_rms_rad": list(solved.model_residual_rms),
+        "mean_learning_weight": np.mean(solved.weight, axis=0).tolist(),
+    }
+
+
+def _previous_play(joints_path: Path, names: tuple[str, ...]) -> dict[str, np.ndarray] | None:
+    """The command played before (``cp_*``) and its measured joints (``qm_*``) of a folder ``iterate`` wrote; None
+    for a run folder of ``workbench run`` (no play before)."""
+    from pipeline.programs.rundir import read_blocks
+
+    blocks = read_blocks(joints_path, {"command": [f"cp_{n}" for n in names], "measured": [f"qm_{n}" for n in names]})
+    return blocks if len(blocks) == 2 else None
+
+
+def _step_back_entry(back: StepBack | None) -> dict[str, Any] | None:
+    """Which joints went halfway back, with the speed errors that decided it (None on the first iteration)."""
+    if back is None:
+        return None
+    return {"joints": [j + 1 for j in back.joints], "speed_error_rms_rad_s": back.speed_error_rms.tolist(),
+            "previous_speed_error_rms_rad_s": back.previous_speed_error_rms.tolist()}
 
 
 def _imu(robot: Any, t: np.ndarray, q: np.ndarray, period: float) -> np.ndarray:
@@ -235,6 +280,8 @@ def iterate(
     uncertainty: Uncertainty | None = None,
     gain: float = 1.0,
     identify_from_run: bool = True,
+    friction: FrictionAware | None = DEFAULT_FRICTION,
+    safeguard: bool = False,
 ) -> Iteration:
     """One iteration (see the module docstring). ``out_dir`` None: compute and check, write nothing.
 
@@ -243,7 +290,10 @@ def iterate(
     known clock offset of a log on the run's clock; None: estimated by cross-correlation.
     ``identify_from_run``: on the first iteration without ``rig_file``, fit the tracking model to the played
     command and the measured joints (:func:`identified_from_run`) and keep it for the next iterations (report.json
-    ``loop.tracking``); False: the run's own model.
+    ``loop.tracking``); False: the run's own model. ``friction``: the friction-aware step's settings
+    (:mod:`pipeline.rig.learning.friction`); None: the linear step u + L·e alone. ``safeguard`` (off by default,
+    see :mod:`pipeline.rig.learning.safeguard` for why): a joint whose error grew since the play before goes
+    halfway back (needs DIR to be written by ``iterate``, whose ``cp_*`` is the command played before).
     """
     from pipeline.files.params import params_from_dict
     from pipeline.kinematics.robots import load_robot
@@ -290,7 +340,14 @@ def iterate(
     learning = plant if learning_model is None else learning_model
     feedforward = run.feedforward if run.feedforward is not None else played
     update = learn(ideal, played, aligned.measured, run.period, learning, plant, names, feedforward=feedforward,
-                   max_cutoff_hz=params.rig.precompensation_cutoff, uncertainty=uncertainty, gain=gain)
+                   max_cutoff_hz=params.rig.precompensation_cutoff, uncertainty=uncertainty, gain=gain,
+                   friction=friction)
+    previous = _previous_play(header.table("joints"), names) if safeguard else None
+    back = None if previous is None else step_back(ideal, played, aligned.measured, previous["command"],
+                                                   previous["measured"], update.command, run.period)
+    if back is not None and back.joints:
+        update = dataclasses.replace(update, command=back.command,
+                                     update_rms=np.sqrt(np.mean((back.command - played) ** 2, axis=0)))
     check = _check_command(robot, run, update.command, run.payload if run.payload is not None else
                            params.rig.payload)
 
@@ -298,9 +355,13 @@ def iterate(
     reference = np.asarray(run.reference_imu)
     measured_imu = _imu(robot, run.t, aligned.measured, run.period)
     # the next play as the model sees it: what the arm did plus the model's response to the change of command (a
-    # repeatable disturbance, friction included, stays in it; P̂·u_{k+1} alone would drop it)
+    # repeatable disturbance stays in it; P̂·u_{k+1} alone would drop it); with the friction-aware step the model's
+    # reversal error moves with the command: d + P̂_f(u_{k+1})
     predicted_next = aligned.measured + (simulate_tracking(plant, update.command, run.period)
                                          - simulate_tracking(plant, played, run.period))
+    if update.friction is not None:  # per joint: the tracking model is one filter per joint
+        solved = [j for j in range(len(names)) if back is None or j not in back.joints]
+        predicted_next[:, solved] = update.friction.predicted[:, solved]
     predicted_imu_next = _imu(robot, run.t, predicted_next, run.period)
     ideal_imu = _imu(robot, run.t, ideal, run.period)
     channels, spectra = signal_metrics(reference, measured_imu, rate, params.metrics)
@@ -311,7 +372,7 @@ def iterate(
                                                   strict=True)), names, params.thresholds.max_command_gain)
     departure = model_departure(history[-1].get("predicted_next") if history else None, channels,
                                 MODE_CHANNELS[params.mode])
-    warnings += departure_warnings(departure, gain)
+    warnings += departure_warnings(departure, friction is not None)
     judged = verdict(params.mode, channels, joints, params.thresholds, params.metrics, (), tuple(warnings),
                      limit_sources=robot_limit_sources(robot))
     metrics = MetricsResult(params.mode, channels, spectra, joints, judged)
@@ -332,6 +393,8 @@ def iterate(
         "q_cutoff_hz": update.check.cutoff_hz,
         "convergence": update.check.to_dict(),
         "learning_model": model_name if learning_model is None else "given by the caller",
+        "learning_step": _step_entry(update),
+        "stepped_back": _step_back_entry(back),
         "predicted_next": {name: predicted_channels[name].nrmse for name in MODE_CHANNELS[params.mode]},
         "model_departure": departure,
         "verdict_passed": judged.passed,
@@ -351,9 +414,11 @@ def iterate(
                           "acceleration_ratio": list(check.acceleration_ratio)},
         "columns": {
             "cmd_": "the next command (learned), to play",
-            "qa_": "the model's prediction of the next play: qm_ + P̂(next cmd_) − P̂(played cmd_)",
+            "qa_": "the model's prediction of the next play: qm_ + P̂_f(next cmd_) − P̂_f(played cmd_), P̂_f = the "
+                   "tracking model with the reversal error fitted on this play (P̂ alone with the linear step)",
             "qm_": "the joints measured while the previous command (the source run's cmd_) was played, aligned",
             "ff_": "the model's command of the first run: the learned part of cmd_ is cmd_ − ff_",
+            "cp_": "the command played (the source run's cmd_), whose measurement is qm_",
             "meas_": "the virtual IMU of qm_: what the arm gave (the verdict is judged on it)",
             "rig_": "the virtual IMU of qa_: the model's prediction of the IMU of the next play",
         },
@@ -381,9 +446,9 @@ def write_iteration(result: Iteration, joint_names: tuple[str, ...], out_dir: st
     if target.exists() and (not target.is_dir() or (any(target.iterdir()) and not (target / "report.json").is_file())):
         raise InputError(f"--out: {target} exists and is not a run folder; choose a new folder")
     period = float(result.t[1] - result.t[0])
-    joint_header = ["t", *(f"{p}{n}" for p in ("q_", "dq_", "cmd_", "qa_", "qm_", "ff_") for n in joint_names)]
+    joint_header = ["t", *(f"{p}{n}" for p in ("q_", "dq_", "cmd_", "qa_", "qm_", "ff_", "cp_") for n in joint_names)]
     joint_columns = [result.t, result.ideal, _dq(result.ideal, period), result.update.command,
-                     result.predicted_next, result.alignment.measured, result.feedforward]
+                     result.predicted_next, result.alignment.measured, result.feedforward, result.played]
     imu_header = ["t", *(f"{p}{c}" for p in ("ref_", "rep_", "rig_", "meas_") for c in CHANNELS)]
     imu_columns = [result.t, result.reference, result.ideal_imu, result.predicted_imu_next, result.measured_imu]
     report = dict(result.report)
