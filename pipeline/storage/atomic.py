@@ -29,36 +29,31 @@ def _final_mode(target: Path) -> int:
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike[str], mode: str = "w", encoding: str | None = "utf-8") -> Iterator[IO]:
     """Open a temporary sibling of ``path`` for writing; rename it onto ``path`` only if the block succeeds."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     binary = "b" in mode
-    try:
-        with os.fdopen(fd, mode, encoding=None if binary else encoding, newline=None if binary else "") as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp_name, _final_mode(target))
-        os.replace(tmp_name, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
+    with staged_file(path) as staged, open(
+        staged, mode, encoding=None if binary else encoding, newline=None if binary else ""
+    ) as handle:
+        yield handle
+        handle.flush()  # closed here, then fsynced and renamed by staged_file
 
 
 @contextlib.contextmanager
 def staged_file(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """A hidden sibling name of ``path`` (``.<name>.staged-<pid>-<random>``) to write a file under while the caller
-    still decides whether it may exist: it is renamed onto ``path`` (with the permissions ``path`` has, or a new
-    file's) if the block succeeds, and removed if the block raises. A program export writes its file there while
-    the checker runs, and publishes it only on a pass (``pipeline.programs.export``)."""
+    """A hidden sibling name of ``path`` (``.<name>.<random>.tmp``) to write a file under while the caller still
+    decides whether it may exist: it is fsynced and renamed onto ``path`` (with the permissions ``path`` has, or a
+    new file's) if the block succeeds, and removed if the block raises. :func:`atomic_open` writes through it, and
+    a program export writes its file there while the checker runs, publishing it only on a pass
+    (``pipeline.programs.export``). A writer killed mid-block leaves a hidden ``.tmp``, the kind
+    :func:`clean_stale` removes from run folders."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{target.name}.staged-{os.getpid()}-", dir=target.parent)
+    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(fd)
     staged = Path(name)
     try:
         yield staged
+        with open(staged, "rb") as written:
+            os.fsync(written.fileno())
         os.chmod(staged, _final_mode(target))
         os.replace(staged, target)
     except BaseException:
