@@ -272,3 +272,19 @@ def test_c4g_is_written_while_the_checker_runs_and_published_on_a_pass(tmp_path,
     assert [path.name for path in tmp_path.iterdir()] == ["p.c4g"]  # no staged file left behind
     real_write(seen["program"], tmp_path / "direct.c4g")
     assert target.read_bytes() == (tmp_path / "direct.c4g").read_bytes()
+
+
+def test_export_module_imports_numba_only_while_the_run_is_read() -> None:
+    """Issue 23: ``import pipeline.programs.export`` (what ``workbench program`` imports before it reads the run)
+    leaves numba out; :data:`checker.HEAVY_MODULES`, imported on a thread beside the table parse, bring it in.  A
+    fresh interpreter: this test process has imported numba long ago."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys; import pipeline.programs.export as e; print('numba' in sys.modules); "
+            "e.import_modules(e.HEAVY_MODULES); print('numba' in sys.modules)")
+    root = Path(__file__).resolve().parents[1]
+    completed = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True,
+                               env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin"})
+    assert completed.stdout.split() == ["False", "True"]

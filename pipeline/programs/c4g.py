@@ -14,7 +14,6 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.programs.checker import ProgramFile
-from pipeline.programs.fixedtext import write_fixed
 from pipeline.programs.header import program_metadata, read_text_program, write_header
 from pipeline.programs.program import Program
 from pipeline.storage.atomic import atomic_open
@@ -62,6 +61,7 @@ def read_back(program: Program) -> ProgramFile:
 def write(program: Program, path: str | os.PathLike[str]) -> list[str]:
     """Write the stream to ``path`` atomically; returns the paths written."""
     from pipeline.kinematics.conventions import joint_convention
+    from pipeline.programs.fixedtext import write_fixed  # numba: imported while the run is read (issue 23)
 
     convention = joint_convention(program.robot)
     metadata = program_metadata(program, FORMAT, convention, DECIMALS, "deg")

@@ -34,14 +34,28 @@ The payload is the one the program states (its header's ``payload`` field, writt
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pipeline.kinematics.limit_policy import LimitKind, LimitPolicy, limit_policy
 from pipeline.kinematics.robots import Robot, load_robot
 from pipeline.rig.params import PayloadParams
-from pipeline.rig.torques import CHUNK as TORQUE_CHUNK
-from pipeline.rig.torques import TorqueResult, joint_torques
+
+if TYPE_CHECKING:  # the compiled inverse dynamics import numba (~0.6 s): imported on first use (issue 23)
+    from pipeline.rig.torques import TorqueResult
+
+HEAVY_MODULES = ("pipeline.rig.torques", "pipeline.programs.fixedtext")
+"""Modules that import numba (~0.6 s), imported only where used (the checker's compiled RNEA, the c4g / ur text
+writer): an export imports them on a thread while it reads the run's tables (:func:`import_modules`, issue 23)."""
+
+
+def import_modules(names: tuple[str, ...]) -> None:
+    """Import ``names`` (on a worker thread: imports hold the GIL, pyarrow's CSV parse does not)."""
+    import importlib
+
+    for name in names:
+        importlib.import_module(name)
 
 RELATIVE_TOLERANCE = 1e-9
 
@@ -158,6 +172,10 @@ TORQUE_THREADS = 2
 """Threads the checker's inverse dynamics runs on (samples are independent and the compiled RNEA releases the GIL:
 the two cores of the lab PC this is measured on)."""
 
+TORQUE_CHUNK: int | None = None
+"""Rows of one RNEA block for the split above (None: :data:`pipeline.rig.torques.CHUNK`, read when the torques run, so
+that importing the checker does not import numba; a test sets a smaller one)."""
+
 
 def program_torques(robot: Robot, payload: PayloadParams, period: float, q: np.ndarray, speed: np.ndarray,
                     acceleration: np.ndarray) -> list[tuple[int, TorqueResult]]:
@@ -165,14 +183,17 @@ def program_torques(robot: Robot, payload: PayloadParams, period: float, q: np.n
     consecutive parts computed on TORQUE_THREADS threads (one part for a short program)."""
     from concurrent.futures import ThreadPoolExecutor
 
+    from pipeline.rig import torques
+
+    chunk = torques.CHUNK if TORQUE_CHUNK is None else TORQUE_CHUNK
     n = q.shape[0]
-    parts = TORQUE_THREADS if n >= 2 * TORQUE_CHUNK else 1
+    parts = TORQUE_THREADS if n >= 2 * chunk else 1
     edges = [n * i // parts for i in range(parts + 1)]
 
     def part(i: int) -> tuple[int, TorqueResult]:
         rows = slice(edges[i], edges[i + 1])
-        return edges[i], joint_torques(robot, payload, np.arange(edges[i], edges[i + 1]) * period, q[rows],
-                                       speed[rows], acceleration[rows])
+        return edges[i], torques.joint_torques(robot, payload, np.arange(edges[i], edges[i + 1]) * period, q[rows],
+                                               speed[rows], acceleration[rows])
 
     if parts == 1:
         return [part(0)]

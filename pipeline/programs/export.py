@@ -23,7 +23,7 @@ import numpy as np
 
 from pipeline.errors import InputError, WorkbenchError
 from pipeline.programs import c4g, ros2, rosbag, ur
-from pipeline.programs.checker import CheckResult, ProgramFile, check_file
+from pipeline.programs.checker import HEAVY_MODULES, CheckResult, ProgramFile, check_file, import_modules
 from pipeline.programs.decimate import decimate_program
 from pipeline.programs.header import parse_header, read_header_lines, write_rows
 from pipeline.programs.odometer import OdometerParams, OdometerSignals, odometer_signals
@@ -272,7 +272,10 @@ def export_program(
     check_output(fmt, out)
     if not isinstance(run, RunData):
         refuse_before_reading(run_header(run), module, odometer_out is not None, out)
-        run = load_run(run, with_imu=fmt == "rosbag2", with_speed=want_speed, all_columns=False)
+        with ThreadPoolExecutor(max_workers=1) as importer:  # numba imports while the tables parse (issue 23)
+            imported = importer.submit(import_modules, HEAVY_MODULES)
+            run = load_run(run, with_imu=fmt == "rosbag2", with_speed=want_speed, all_columns=False)
+            imported.result()
     with contextlib.ExitStack() as stack:  # on leaving: the writer is waited for, then its file published or removed
         writing: list[Future] = []
         on_built = None

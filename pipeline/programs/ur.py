@@ -25,7 +25,6 @@ from pipeline.errors import InputError, ParameterError
 from pipeline.kinematics.robots import load_robot, robot_spec
 from pipeline.programs.checker import ProgramFile
 from pipeline.programs.decimate import period_factor
-from pipeline.programs.fixedtext import write_fixed
 from pipeline.programs.header import program_metadata, read_text_program, write_header
 from pipeline.programs.program import Program
 from pipeline.programs.ur_replay import GAIN_RANGE, LOOKAHEAD_RANGE  # the stand-alone replay script holds the ranges
@@ -109,6 +108,7 @@ def script_path(path: str | os.PathLike[str]) -> Path:
 def write(program: Program, path: str | os.PathLike[str], rig: Any = None) -> list[str]:
     """Write the stream CSV and the replay script atomically; returns both paths."""
     from pipeline.kinematics.conventions import joint_convention
+    from pipeline.programs.fixedtext import write_fixed  # numba: imported while the run is read (issue 23)
 
     convention = joint_convention(program.robot)
     robot = load_robot(program.robot)
