@@ -274,17 +274,17 @@ def test_c4g_is_written_while_the_checker_runs_and_published_on_a_pass(tmp_path,
     assert target.read_bytes() == (tmp_path / "direct.c4g").read_bytes()
 
 
-def test_export_module_imports_numba_only_while_the_run_is_read() -> None:
+def test_export_module_imports_numba_and_pinocchio_only_while_the_run_is_read() -> None:
     """Issue 23: ``import pipeline.programs.export`` (what ``workbench program`` imports before it reads the run)
-    leaves numba out; :data:`checker.HEAVY_MODULES`, imported on a thread beside the table parse, bring it in.  A
-    fresh interpreter: this test process has imported numba long ago."""
+    leaves numba and pinocchio out; :data:`checker.HEAVY_MODULES`, imported on a thread beside the table parse, bring
+    them in.  A fresh interpreter: this test process has imported both long ago."""
     import subprocess
     import sys
     from pathlib import Path
 
-    code = ("import sys; import pipeline.programs.export as e; print('numba' in sys.modules); "
-            "e.import_modules(e.HEAVY_MODULES); print('numba' in sys.modules)")
+    code = ("import sys; import pipeline.programs.export as e; print({'numba', 'pinocchio'} & set(sys.modules) or 0); "
+            "e.import_modules(e.HEAVY_MODULES); print(sorted({'numba', 'pinocchio'} & set(sys.modules)))")
     root = Path(__file__).resolve().parents[1]
     completed = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True,
                                env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin"})
-    assert completed.stdout.split() == ["False", "True"]
+    assert completed.stdout.splitlines() == ["0", "['numba', 'pinocchio']"]

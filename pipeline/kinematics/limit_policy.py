@@ -24,11 +24,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from pipeline.kinematics.robots import Robot
+if TYPE_CHECKING:  # pinocchio: an export imports it beside the table parse (issue 23)
+    from pipeline.kinematics.robots import Robot
 
 LimitKind = Literal["position", "velocity", "acceleration", "torque", "payload_moment"]
 KINDS: tuple[LimitKind, ...] = ("position", "velocity", "acceleration", "torque", "payload_moment")

@@ -39,15 +39,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pipeline.kinematics.limit_policy import LimitKind, LimitPolicy, limit_policy
-from pipeline.kinematics.robots import Robot, load_robot
 from pipeline.rig.params import PayloadParams
 
-if TYPE_CHECKING:  # the compiled inverse dynamics import numba (~0.6 s): imported on first use (issue 23)
+if TYPE_CHECKING:  # numba (compiled inverse dynamics) and pinocchio (the robot model): imported on first use
+    from pipeline.kinematics.robots import Robot
     from pipeline.rig.torques import TorqueResult
 
-HEAVY_MODULES = ("pipeline.rig.torques", "pipeline.programs.fixedtext")
-"""Modules that import numba (~0.6 s), imported only where used (the checker's compiled RNEA, the c4g / ur text
-writer): an export imports them on a thread while it reads the run's tables (:func:`import_modules`, issue 23)."""
+HEAVY_MODULES = ("pipeline.kinematics.robots", "pipeline.rig.torques", "pipeline.programs.fixedtext")
+"""Modules that import pinocchio or numba, imported only where used (the robot model, the checker's compiled RNEA,
+the c4g / ur text writer): an export imports them on a thread while it reads the run's tables
+(:func:`import_modules`, issue 23)."""
 
 
 def import_modules(names: tuple[str, ...]) -> None:
@@ -224,6 +225,8 @@ def check_program(
     """Check a joint program (M, 6) in URDF radians at ``period`` s against ``robot``'s limits and ``home``,
     carrying ``payload`` (None: the default sensor + bracket) for the torque checks; ``strict_limits``: every
     estimated limit refuses (see the module docstring)."""
+    from pipeline.kinematics.robots import load_robot
+
     payload = PayloadParams() if payload is None else payload
     robot = load_robot(robot) if isinstance(robot, str) else robot
     policy = limit_policy(robot, strict_limits)

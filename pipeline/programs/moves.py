@@ -16,10 +16,14 @@ arms: the jerk limit is the scaled acceleration limit reached in ``jerk_time`` s
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from pipeline.errors import RobotError
-from pipeline.kinematics.robots import Robot
+
+if TYPE_CHECKING:  # pinocchio: an export imports it beside the table parse (issue 23)
+    from pipeline.kinematics.robots import Robot
 
 
 def rest_to_rest(

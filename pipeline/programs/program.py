@@ -16,18 +16,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pydantic
 
 from pipeline.arrays import readonly_view
 from pipeline.errors import ParameterError, RobotError
-from pipeline.kinematics.robots import Robot, load_robot
 from pipeline.paramtypes import frozen_params
 from pipeline.programs.fades import end_state, fade_in, fade_out
 from pipeline.programs.moves import rest_to_rest
 from pipeline.programs.rundir import RunData, tracking_model
+
+if TYPE_CHECKING:  # pinocchio: an export imports it beside the table parse (issue 23)
+    from pipeline.kinematics.robots import Robot
 
 PHASES = ("approach", "dwell", "fade-in", "replay", "fade-out", "dwell-end", "retreat")
 
@@ -160,6 +162,8 @@ def build_program(run: RunData, params: ProgramParams | None = None, predict: bo
     ``predict=False``: no predicted actual joints (``predicted`` is the command, ``predicted_source`` says so) —
     for a format that does not carry them (c4g, ur, ros2)."""
     params = ProgramParams() if params is None else params
+    from pipeline.kinematics.robots import load_robot
+
     robot = load_robot(run.robot)
     home = resolve_home(robot, params.home_deg)
     period = run.period

@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import InputError, ParameterError
-from pipeline.kinematics.robots import load_robot, robot_spec
 from pipeline.programs.checker import ProgramFile
 from pipeline.programs.decimate import period_factor
 from pipeline.programs.header import program_metadata, read_text_program, write_header
@@ -63,6 +62,8 @@ def servo_settings(rig: Any) -> tuple[float, float, str]:
 
 def stream_period(robot: str) -> float:
     """The period the stream is written at: the robot's controller cycle (CB-series 8 ms, e-series 2 ms)."""
+    from pipeline.kinematics.robots import robot_spec
+
     return robot_spec(robot).controller_period
 
 
@@ -108,6 +109,7 @@ def script_path(path: str | os.PathLike[str]) -> Path:
 def write(program: Program, path: str | os.PathLike[str], rig: Any = None) -> list[str]:
     """Write the stream CSV and the replay script atomically; returns both paths."""
     from pipeline.kinematics.conventions import joint_convention
+    from pipeline.kinematics.robots import load_robot
     from pipeline.programs.fixedtext import write_fixed  # numba: imported while the run is read (issue 23)
 
     convention = joint_convention(program.robot)
