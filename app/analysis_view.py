@@ -2,7 +2,9 @@
 the measured gain and coherence, the joints against their limits, the torques.
 
 Plots are updated in place (``.data`` of the existing uPlot handles) when a result arrives
-(:meth:`AnalysisView.show`); the playback cursor is one extra series on the signal plots
+(:meth:`AnalysisView.show`); the plots in a folder no browser shows open (:mod:`app.open_folders`) get their data
+only when it is opened (issue 19: the page no longer decodes and draws ~1 MB of hidden charts per change); the
+playback cursor is one extra series on the signal plots
 (:meth:`AnalysisView.move_cursor`). Uses only :class:`app.shell_api.Shell`.
 """
 
@@ -16,6 +18,7 @@ import viser
 
 from app import panels, plots, rig_panel, rig_plots
 from app.messages import grey
+from app.open_folders import OpenFolders
 from app.shell_api import Shell
 from app.tables import CHANNEL_TITLES
 from app.units import CHOICES, SI, UnitChoice
@@ -29,6 +32,17 @@ CURSOR_SERIES = viser.uplot.Series(label="playback time", stroke="#000000", widt
 BASELINE_STYLE = {"stroke": "rgba(227, 119, 194, 0.6)", "width": 2.5, "dash": (8.0, 5.0)}
 """The pinned baseline's trace on the signal plots: dashed, wide, translucent pink — drawn after the current
 trace (uPlot draws in series order), so the red shows through it where the two coincide."""
+
+
+BODE_FOLDER = "Bode: washout blocks and accel path"
+SPECTRA_FOLDER = "Measured gain and coherence"
+PSD_FOLDER = "Power spectra: reference vs on the rig"
+JOINTS_FOLDER = "Joints vs limits"
+
+
+def spectra_top(result: Result) -> float:
+    """Hz where the spectra plots end: Nyquist, or 4 × the judged band if lower (the verdict judges to band_hz)."""
+    return min(0.5 / result.params.clik.period, 4 * result.params.metrics.band_hz)
 
 
 def psd_data(result: Any, max_hz: float | None = None, units: UnitChoice = SI,
@@ -75,6 +89,10 @@ class AnalysisView:
         self._channel_data: list[tuple[np.ndarray, ...]] = []  # per channel plot, without the cursor column
         self._cursor_shown: tuple[float, float] = (-1.0, 0.0)  # (time drawn, when)
         self._bode_shown: Any = None  # the washout parameters the Bode plots show
+        self._bode_wanted: Any = None  # the washout parameters they should show (drawn when their folder is open)
+        self._full: Result | None = None  # the last whole result given to show(): what a folder opened draws
+        self._fresh: set[str] = set()  # labels of the folders whose plots show it
+        self.open_folders = OpenFolders(shell.server, self._draw_opened)
         self._shown: Result | None = None  # the result the plots show (redrawn on a unit or baseline change)
         self.baseline: Result | None = None  # the pinned baseline, overlaid on the signal plots
         self._axes_units: UnitChoice | None = None  # the units the signal plots' axes name
@@ -98,7 +116,7 @@ class AnalysisView:
                 for name in CHANNELS
             ]
             self._channel_axes(shell.units.choice)
-        bode = gui.add_folder("Bode: washout blocks and accel path", expand_by_default=False)
+        bode = gui.add_folder(BODE_FOLDER, expand_by_default=False)
         folders["bode"] = bode
         with bode:
             self.bode_note = gui.add_markdown(grey("dots: each block's cutoff"))
@@ -109,16 +127,16 @@ class AnalysisView:
                                            x_label="frequency (Hz)", y_label="phase (deg)")
             for handle in (self.bode_mag, self.bode_phase):
                 handle.series = bode_series()
-        with gui.add_folder("Measured gain and coherence", expand_by_default=False):
+        with gui.add_folder(SPECTRA_FOLDER, expand_by_default=False):
             self.spectra_plot = panels.uplot(gui, "H1 gain |reproduced/reference| and coherence", ("f (Hz)", "gain"),
                                              log_x=True, x_label="frequency (Hz)", y_label="gain, coherence (–)")
             self._spectra_labels: tuple[str, ...] = ("f (Hz)", "gain")
-        with gui.add_folder("Power spectra: reference vs on the rig", expand_by_default=False):
+        with gui.add_folder(PSD_FOLDER, expand_by_default=False):
             self.psd_plot = panels.uplot(gui, "power spectral density of the judged channels (Welch)",
                                          ("f (Hz)", "reference", "on the rig"), log_x=True,
                                          x_label="frequency (Hz)", y_label="PSD (unit²/Hz)")
             self._psd_labels: tuple[str, ...] = ()
-        with gui.add_folder("Joints vs limits", expand_by_default=False):
+        with gui.add_folder(JOINTS_FOLDER, expand_by_default=False):
             gui.add_markdown(grey("every joint quantity the verdict judges, as a fraction of its limit "
                                   "(dashed = the limit)"))
             self.joint_pos_plot = panels.uplot(gui, "position (±1 = limit)", ("t (s)", *(f"q{i}" for i in range(1, 9))),
@@ -129,6 +147,12 @@ class AnalysisView:
             self.joint_accel_plot = panels.uplot(gui, "acceleration (|q̈| / limit)", joints,
                                                  x_label="time (s)", y_label="|acceleration| / limit")
         self.rig_plots = rig_panel.RigPlots(gui, folders)
+        self._sections: tuple[tuple[str, Any], ...] = (
+            (SPECTRA_FOLDER, self._show_spectra), (PSD_FOLDER, self._show_psd), (JOINTS_FOLDER, self._show_joints),
+            (self.rig_plots.bode_folder.label, lambda _result: self.rig_plots.update_bode()),
+            (self.rig_plots.torque_folder.label, self.rig_plots.update_torques))
+        """Each folder of plots but the signals and the filters' Bode (:meth:`show_bode`), and what draws its plots
+        from a result."""
 
     def show_verdict(self, text: str) -> None:
         """The verdict line (markdown), kept at the top of the panel while the plots scroll."""
@@ -223,21 +247,44 @@ class AnalysisView:
         self._cursor_shown = (cursor, time.perf_counter())
 
     def _show_analysis(self, result: Result) -> None:
-        """Every plot but the signals: the filters' Bode, the measured gain, the spectra, joints, the rig's plots."""
-        units = self.shell.units.choice
-        t = result.clik.t
+        """Every plot but the signals: the filters' Bode, the measured gain, the spectra, joints, the rig's plots; a
+        folder no browser shows open keeps its plots until it is opened (:meth:`_draw_opened`)."""
         self.show_bode(result.params.accel_washout)
+        self._full = result
+        self.rig_plots.result = result
+        self._fresh.clear()
+        for label, draw in self._sections:
+            if self.open_folders.is_open(label):
+                draw(result)
+                self._fresh.add(label)
+
+    def _draw_opened(self) -> None:
+        """A browser opened a folder (viser's thread): draw the folders now open that do not show the last result."""
+        with self.shell.lock, self.shell.server.atomic():
+            if self._bode_wanted is not None:
+                self.show_bode(self._bode_wanted)
+            result = self._full
+            if result is not None:
+                for label, draw in self._sections:
+                    if label not in self._fresh and self.open_folders.is_open(label):
+                        draw(result)
+                        self._fresh.add(label)
+
+    def _show_spectra(self, result: Result) -> None:
+        """The measured H1 gain and coherence of the judged channels."""
         spectra = result.metrics.spectra
         judged = [CHANNELS.index(c) for c in MODE_CHANNELS[result.params.mode]]
         band_hz = result.params.metrics.band_hz
-        top = min(0.5 / result.params.clik.period, 4 * band_hz)  # the curves end at Nyquist; judged to band_hz
         data, labels = plots.spectra_data(spectra.frequency, spectra.gain, spectra.coherence, judged, band_hz,
-                                          max_hz=top)
+                                          max_hz=spectra_top(result))
         if labels != self._spectra_labels:
             self.spectra_plot.series = panels.series_config(labels, dashed=(labels[-1],))
             self._spectra_labels = labels
         self.spectra_plot.data = data
-        data, labels = psd_data(result, max_hz=top, units=units)
+
+    def _show_psd(self, result: Result) -> None:
+        """The reference's and the on-rig power spectra, y range kept in decades."""
+        data, labels = psd_data(result, max_hz=spectra_top(result), units=self.shell.units.choice)
         if labels != self._psd_labels:
             self.psd_plot.series = panels.series_config(labels)
             self._psd_labels = labels
@@ -250,6 +297,10 @@ class AnalysisView:
         panels.assign_changed(self.psd_plot, scales={"x": {"time": False, "distr": 3},
                                                      "y": {"distr": 3, "auto": False, "range": y_range}})
         self.psd_plot.data = data
+
+    def _show_joints(self, result: Result) -> None:
+        """The joints' position, speed and acceleration against their limits."""
+        t = result.clik.t
         robot = result.robot
         names = robot.joint_names
         q, dq, ddq = rig_plots.judged_joints(result)  # the command sent to the robot: what the verdict judges
@@ -263,11 +314,12 @@ class AnalysisView:
         data, labels = plots.joint_acceleration_data(t, ddq, robot.a_max, names)
         panels.assign_changed(self.joint_accel_plot, series=panels.series_config(labels, dashed=("limit",)))
         self.joint_accel_plot.data = data
-        self.rig_plots.update(result)
 
     def show_bode(self, washout: Any) -> None:
-        """The filters' Bode plots of ``washout`` (analytic: drawn on a change, before the recompute ends)."""
-        if washout == self._bode_shown:
+        """The filters' Bode plots of ``washout`` (analytic: drawn on a change, before the recompute ends; while
+        their folder is closed in every browser, when it is opened)."""
+        self._bode_wanted = washout
+        if washout == self._bode_shown or not self.open_folders.is_open(BODE_FOLDER):
             return
         self._bode_shown = washout
         (magnitude, _), (phase, _) = plots.bode_data(washout)

@@ -13,6 +13,11 @@ It does two things viser's React client does not:
    but its text input (``TextInput.tsx``) and the number box beside a slider carry no ``id=UUID``, so the label
    names nothing (screen readers, Playwright's ``get_by_label``). The script gives such a label an id and the
    row's unlabelled inputs ``aria-labelledby`` it; React leaves attributes it does not manage alone.
+3. **Report the open folders** (issue 19, plots only where visible): viser's folders tell the server nothing of
+   open or closed. After each DOM change (one animation frame later) and 0 and 400 ms after each click (a closing
+   folder hides its content when its 200 ms animation ends) the script lists the folders whose chevron points up
+   and whose header is laid out (``offsetParent``: not in a closed folder or a hidden tab) and, when the list
+   changed, types it as JSON into the text control :data:`app.open_folders.REPORT_LABEL`, whose row it hides.
 
 viser renders HTML with ``innerHTML`` (``components/Html.tsx``), where a ``<script>`` does not run but an
 image's ``onerror`` does, once, when the element is inserted. The text is the server's own, with no user input.
@@ -21,6 +26,8 @@ image's ``onerror`` does, once, when the element is inserted. The text is the se
 from __future__ import annotations
 
 import viser
+
+from app.open_folders import REPORT_LABEL
 
 _SCRIPT = """
 if (!window.__washout) {
@@ -56,15 +63,38 @@ if (!window.__washout) {
       });
     });
   };
+  var reported = null;
+  var report = function () {
+    var box = null;
+    document.querySelectorAll('label[for]').forEach(function (label) {
+      if (label.textContent.trim() !== 'REPORT_LABEL') return;
+      var row = label.closest('.mantine-Flex-root, [class*=Flex]') || label.parentElement.parentElement.parentElement;
+      if (row.style.display !== 'none') row.style.display = 'none';
+      box = row.querySelector('input');
+    });
+    if (!box) return;
+    var open = [];
+    document.querySelectorAll('svg.tabler-icon-chevron-up').forEach(function (icon) {
+      var head = icon.parentElement;
+      if (head && head.offsetParent !== null) open.push(head.textContent.trim());
+    });
+    var text = JSON.stringify(open.sort());
+    if (text === reported) return;
+    reported = text;
+    Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, 'value').set.call(box, text);
+    box.dispatchEvent(new Event('input', {bubbles: true}));
+  };
+  document.addEventListener('click', function () { setTimeout(report, 0); setTimeout(report, 400); }, true);
   var pending = false;
   new MutationObserver(function () {
     if (pending) return;
     pending = true;
-    requestAnimationFrame(function () { pending = false; tie(); });
+    requestAnimationFrame(function () { pending = false; tie(); report(); });
   }).observe(document.body, {childList: true, subtree: true});
   tie();
+  report();
 }
-"""
+""".replace("REPORT_LABEL", REPORT_LABEL)
 
 
 STYLE = ("<style>div:has(> .ww-verdict), div:has(> div > .ww-verdict) {position: sticky; top: 0; z-index: 3; "

@@ -298,16 +298,16 @@ class RigPlots:
 
     def update(self, result: Any) -> None:
         """New result: torque plots and the rig Bode."""
+        self.update_torques(result)
+        self.update_bode()
+
+    def update_torques(self, result: Any) -> None:
+        """New result: the torque plots (and the result :meth:`update_bode` draws)."""
         self.result = result
         rig = getattr(result, "rig", None)
         if rig is None:
             return
         torques = rig.torques
-        options = tuple(f"joint {j + 1} ({name})" for j, name in enumerate(torques.joint_names))
-        if tuple(self.joint.options) != options:
-            index = list(self.joint.options).index(self.joint.value) if self.joint.value in self.joint.options else 0
-            self.joint.options = options
-            self.joint.value = options[min(index, len(options) - 1)]
         t = result.clik.t
         self.torque_note.content = _grey(
             "solid = joint torque (arm + payload, inverse dynamics of the predicted motion), second colour = the "
@@ -323,13 +323,18 @@ class RigPlots:
                 self._torque_labels[j] = labels
             handle.title = rig_plots.torque_title(torques, j)
             handle.data = data
-        self.update_bode()
 
     def update_bode(self) -> None:
+        """The rig's Bode of the result last given to :meth:`update_torques` (and the joint dropdown's options)."""
         result = self.result
         rig = None if result is None else getattr(result, "rig", None)
         if rig is None:
             return
+        choices = tuple(f"joint {j + 1} ({name})" for j, name in enumerate(rig.torques.joint_names))
+        if tuple(self.joint.options) != choices:
+            index = list(self.joint.options).index(self.joint.value) if self.joint.value in self.joint.options else 0
+            self.joint.options = choices
+            self.joint.value = choices[min(index, len(choices) - 1)]
         if rig.model is None:
             self.bode_note.content = _grey("ideal rig: the arm follows the command exactly (0 dB, 0° at every "
                                            "frequency); choose a rig model in Tune → Rig to see its response.")

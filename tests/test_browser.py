@@ -25,6 +25,8 @@ import numpy as np
 import pytest
 import viser
 
+from app import plots, rig_plots
+from app.analysis_view import JOINTS_FOLDER
 from app.workbench import Workbench, build_workbench
 from pipeline.files.params import ParameterSet, params_to_dict
 
@@ -322,3 +324,41 @@ def test_rig_panel_is_shown_and_a_typed_delay_round_trips(workbench_page, tmp_pa
         wait_until(lambda: app.wait(0.1) and app.result.params.rig.delay == 0.02)
         assert delay.input_value() == "20"
         page.screenshot(path=str(tmp_path / "6-rig-panel.png"))
+
+
+CHART_COLUMN = """([title, column]) => {
+    const point = Object.values((window.__viserTestpoints || {}).uplots || {})
+        .find(p => (p.chart.root.querySelector('.u-title') || {}).textContent === title);
+    return point && point.chart.data[column] ? Array.from(point.chart.data[column]) : null;
+}"""
+"""One data column of the page's uPlot chart titled ``title`` (null if the page has no such chart or data)."""
+
+
+@needs_chromium
+def test_a_closed_folder_gets_no_plot_data_until_it_is_opened(workbench_page) -> None:  # noqa: ANN001
+    """Issue 19 (plots only where visible): the page script reports the open folders; on a change the joints'
+    plot, in a closed folder, gets no data while the open signal plots do, and opening the folder sends it the
+    current result, which the page's chart then holds."""
+    with workbench_page as (app, port, page):
+        view, joints = app.analysis, app.analysis.joint_pos_plot
+        title = "position (±1 = limit)"
+        wait_until(lambda: not view.open_folders.is_open(JOINTS_FOLDER))  # this page has reported (folder closed)
+        assert view.open_folders.is_open("Signals: reproduced vs reference")
+        stale, signals = joints.data, view.channel_plots[0].data
+        target = app.results + 1
+        press_cutoff(page, times=10)
+        wait_for_result(page, target)
+        assert app.wait(60) and app.result is not None
+        assert view.channel_plots[0].data is not signals  # open: redrawn
+        assert joints.data is stale  # closed: nothing assigned, so no message
+        page.get_by_text(JOINTS_FOLDER, exact=True).click()
+        wait_until(lambda: joints.data is not stale, timeout=30.0)
+        q, _, _ = rig_plots.judged_joints(app.result)
+        robot = app.result.robot
+        expected, _ = plots.joint_position_data(app.result.clik.t, q, robot.q_min, robot.q_max, robot.joint_names)
+        np.testing.assert_allclose(joints.data[1], expected[1])
+        assert not np.allclose(np.asarray(stale[1]), expected[1])  # the change moved the joints: stale differs
+        page.wait_for_function(f"() => {{ const c = ({CHART_COLUMN})([{title!r}, 1]); "
+                               f"return c && c.length === {len(expected[1])}; }}", timeout=30_000)
+        shown = np.array(page.evaluate(CHART_COLUMN, [title, 1]), dtype=float)
+        np.testing.assert_allclose(shown, expected[1], rtol=1e-5, atol=1e-9)
