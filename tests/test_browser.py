@@ -27,6 +27,7 @@ import viser
 
 from app import plots, rig_plots
 from app.analysis_view import JOINTS_FOLDER
+from app.open_folders import REPORT_LABEL
 from app.workbench import Workbench, build_workbench
 from pipeline.files.params import ParameterSet, params_to_dict
 
@@ -344,6 +345,8 @@ def test_a_closed_folder_gets_no_plot_data_until_it_is_opened(workbench_page) ->
         title = "position (±1 = limit)"
         wait_until(lambda: not view.open_folders.is_open(JOINTS_FOLDER))  # this page has reported (folder closed)
         assert view.open_folders.is_open("Signals: reproduced vs reference")
+        report = page.get_by_text(REPORT_LABEL, exact=True)
+        assert report.count() == 1 and not report.is_visible()  # the report control is on the page, its row hidden
         stale, signals = joints.data, view.channel_plots[0].data
         target = app.results + 1
         press_cutoff(page, times=10)
