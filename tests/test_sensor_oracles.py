@@ -1,0 +1,192 @@
+"""Sensor results that were computed and never asserted (issue 22, round 2): each against an independent oracle.
+
+- the least-squares standard errors and residual variance of the error fit, against a direct ``numpy.linalg.lstsq``
+  fit of the sensor-axis design and the textbook covariance σ̂²·(DᵀD)⁻¹ (σ̂² = RSS/(n − 4));
+- the unobservable parameters of an input that never varies get an infinite standard error, the others do not;
+- the vectors-only A and b (accelerometer: I, 0; gyroscope: I and the mean of y − Rᵀx);
+- the Welch segment length and the evenly spaced segment sample of a long record, against per-segment Hann
+  periodograms averaged by hand;
+- the Allan-curve reading (N, B, its τ, K) on curves written in closed form (IEEE Std 952-1997 Annex C), and the
+  Allan deviation's shortest record and τ grid.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pipeline.sensor.allan import BIAS_INSTABILITY_FACTOR, AllanCurve, allan_deviation, noise_terms
+from pipeline.sensor.estimation import MAX_SEGMENTS, _Moments, _spectrum
+
+
+def _noisy_fit_data(n: int = 3000, seed: int = 5):
+    rng = np.random.default_rng(seed)
+    x_s = rng.standard_normal((n, 3)) * np.array([2.0, 1.0, 0.5]) + np.array([0.3, -0.2, 9.81])
+    rotation = Rotation.from_rotvec([0.02, -0.03, 0.05]).as_matrix()
+    matrix = np.eye(3) + np.array([[0.01, 0.002, -0.001], [0.0015, -0.008, 0.003], [-0.002, 0.001, 0.012]])
+    bias = np.array([0.05, -0.03, 0.08])
+    noise = rng.standard_normal((n, 3)) * np.array([0.01, 0.02, 0.04])
+    y = x_s @ (rotation @ matrix.T) + bias + noise
+    return x_s, y, rotation
+
+
+def test_error_fit_standard_errors_and_variance_equal_a_direct_least_squares_fit():
+    x_s, y, rotation = _noisy_fit_data()
+    matrix, bias, matrix_se, bias_se, variance = _Moments.of(x_s, y).fit(rotation)
+    design = np.column_stack([x_s @ rotation, np.ones(x_s.shape[0])])  # row i: (Rᵀ x_i, 1)
+    coef, rss, rank, _ = np.linalg.lstsq(design, y, rcond=None)
+    assert rank == 4
+    sigma2 = rss / (x_s.shape[0] - 4)
+    covariance_unit = np.linalg.inv(design.T @ design)
+    np.testing.assert_allclose(matrix, coef[:3].T, rtol=1e-9)
+    np.testing.assert_allclose(bias, coef[3], rtol=1e-9)
+    np.testing.assert_allclose(variance, sigma2, rtol=1e-6)
+    np.testing.assert_allclose(matrix_se, np.sqrt(np.outer(sigma2, np.diag(covariance_unit)[:3])), rtol=1e-6)
+    np.testing.assert_allclose(bias_se, np.sqrt(sigma2 * covariance_unit[3, 3]), rtol=1e-6)
+
+
+def test_an_input_that_never_varies_gets_infinite_standard_errors_only_where_it_is_unobservable():
+    """x_z always 9.81 (gravity on z, identity mount): A's z column and b are one unknown; x and y are not."""
+    x_s, y, _ = _noisy_fit_data()
+    x_s[:, 2] = 9.81
+    y = x_s @ np.diag([1.01, 0.99, 1.0]).T + np.array([0.1, 0.2, 0.3])
+    matrix, bias, matrix_se, bias_se, _ = _Moments.of(x_s, y).fit(np.eye(3))
+    assert np.all(np.isinf(matrix_se[:, 2])) and np.all(np.isinf(bias_se))
+    assert np.all(np.isfinite(matrix_se[:, :2]))
+    np.testing.assert_allclose(matrix[:, :2], np.diag([1.01, 0.99, 1.0])[:, :2], atol=1e-9)
+    np.testing.assert_allclose(x_s @ matrix.T + bias, y, atol=1e-8)  # the fit still reproduces the data
+
+
+def test_vectors_only_error_matrices_are_identity_with_the_gyroscope_mean_offset():
+    x_s, y, rotation = _noisy_fit_data(n=500)
+    moments = _Moments.of(x_s, y)
+    matrix, bias = moments.vectors_only(rotation, "accel")
+    np.testing.assert_array_equal(matrix, np.eye(3))
+    np.testing.assert_array_equal(bias, np.zeros(3))
+    matrix, bias = moments.vectors_only(rotation, "gyro")
+    np.testing.assert_array_equal(matrix, np.eye(3))
+    np.testing.assert_allclose(bias, np.mean(y - x_s @ rotation, axis=0), rtol=1e-9)
+
+
+def _hann_mean_periodogram(segments: np.ndarray, rate: float) -> np.ndarray:
+    """Mean over segments (S, L, k) of one-sided Hann periodograms, mean removed, written out by hand."""
+    length = segments.shape[1]
+    window = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(length) / length)  # periodic Hann, scipy's default
+    centred = segments - segments.mean(axis=1, keepdims=True)
+    spectrum = np.abs(np.fft.rfft(centred * window[None, :, None], axis=1)) ** 2 / (rate * np.sum(window**2))
+    spectrum[:, 1:] *= 2.0
+    if length % 2 == 0:
+        spectrum[:, -1] /= 2.0  # the Nyquist bin is not doubled
+    return spectrum.mean(axis=0)
+
+
+@pytest.mark.parametrize(("rate", "length"), [(100.0, 1024), (10.0, 256), (400.0, 4096)])
+def test_residual_spectrum_segments_are_the_power_of_two_below_20_s_and_at_least_256(rate, length):
+    """Segment length 2^⌊log₂ max(20·f_s, 256)⌋, half-overlapping: the bin width is f_s/length."""
+    rng = np.random.default_rng(3)
+    residual = rng.standard_normal((3 * length, 2))
+    frequency, psd = _spectrum(residual, rate)
+    assert frequency.size == length // 2 + 1
+    assert frequency[1] == pytest.approx(rate / length, rel=1e-12)
+    starts = np.arange(0, 3 * length - length + 1, length // 2)
+    segments = np.stack([residual[s:s + length] for s in starts])
+    np.testing.assert_allclose(psd, _hann_mean_periodogram(segments, rate), rtol=1e-9)
+
+
+def test_a_short_residual_is_one_segment_of_its_own_length():
+    residual = np.random.default_rng(4).standard_normal((300, 3))
+    frequency, psd = _spectrum(residual, 100.0)
+    assert frequency[1] == pytest.approx(100.0 / 300, rel=1e-12)
+    np.testing.assert_allclose(psd, _hann_mean_periodogram(residual[None], 100.0), rtol=1e-9)
+
+
+def test_a_long_residual_is_a_sample_of_evenly_spaced_whole_segments_without_overlap():
+    """10 Hz, 256-sample segments, 160 of them: 96 chosen at round(linspace(0, 159, 96)), each a whole segment.
+    The residual's amplitude grows along the record, so a different choice gives a different level."""
+    rate, length, count = 10.0, 256, 160
+    rng = np.random.default_rng(6)
+    n = count * length + 100  # a partial segment at the end is left out
+    residual = rng.standard_normal((n, 3)) * np.linspace(1.0, 10.0, n)[:, None]
+    frequency, psd = _spectrum(residual, rate)
+    assert frequency[1] == pytest.approx(rate / length, rel=1e-12)
+    chosen = [round(i * (count - 1) / (MAX_SEGMENTS - 1)) for i in range(MAX_SEGMENTS)]
+    assert MAX_SEGMENTS == 96 and len(set(chosen)) == 96
+    segments = np.stack([residual[c * length:(c + 1) * length] for c in chosen])
+    np.testing.assert_allclose(psd, _hann_mean_periodogram(segments, rate), rtol=1e-9)
+
+
+def _log_grid(first: float, last: float, count: int) -> np.ndarray:
+    return np.exp(np.linspace(math.log(first), math.log(last), count))
+
+
+def test_allan_terms_of_a_pure_white_curve_are_its_density_and_nothing_else():
+    """σ(τ) = N/√τ: slope −1/2 everywhere, the minimum at the last τ (no floor inside the curve, no walk)."""
+    tau = _log_grid(0.01, 100.0, 41)
+    terms = noise_terms(AllanCurve(tau, 3e-4 / np.sqrt(tau), np.zeros_like(tau)))
+    assert terms.noise_density == pytest.approx(3e-4, rel=1e-12)
+    assert terms.bias_instability is None and terms.bias_instability_tau is None and terms.random_walk is None
+
+
+def test_allan_terms_of_a_pure_random_walk_curve_are_its_k_and_nothing_else():
+    """σ(τ) = K·√(τ/3): slope +1/2 everywhere, the minimum at the first τ: no white part, no interior floor."""
+    tau = _log_grid(0.01, 100.0, 41)
+    terms = noise_terms(AllanCurve(tau, 2e-5 * np.sqrt(tau / 3.0), np.zeros_like(tau)))
+    assert terms.random_walk == pytest.approx(2e-5, rel=1e-12)
+    assert terms.noise_density is None and terms.bias_instability is None and terms.bias_instability_tau is None
+
+
+def test_allan_terms_of_white_noise_and_random_walk_by_closed_form():
+    """σ² = N²/τ + K²τ/3 has its minimum at τ* = √3·N/K (σ* = √(2NK/√3)); B = σ_min/0.664 at the grid point
+    nearest τ*; N from the short-τ end and K from the long-τ end, where each term dominates."""
+    density, walk = 2e-4, 2e-6
+    tau = _log_grid(1e-3, 1e5, 161)
+    adev = np.sqrt(density**2 / tau + walk**2 * tau / 3.0)
+    terms = noise_terms(AllanCurve(tau, adev, np.zeros_like(tau)))
+    tau_star = math.sqrt(3.0) * density / walk
+    nearest = int(np.argmin(np.abs(np.log(tau / tau_star))))
+    assert terms.bias_instability_tau == pytest.approx(tau[nearest], rel=1e-12)
+    assert terms.bias_instability == pytest.approx(adev[nearest] / BIAS_INSTABILITY_FACTOR, rel=1e-12)
+    assert terms.bias_instability * 0.664 == pytest.approx(math.sqrt(2 * density * walk / math.sqrt(3)), rel=1e-3)
+    assert terms.noise_density == pytest.approx(density, rel=0.02)
+    assert terms.random_walk == pytest.approx(walk, rel=0.02)
+
+
+def test_a_constant_channel_reads_no_terms():
+    tau = _log_grid(0.01, 10.0, 21)
+    curve = AllanCurve(tau, np.where(tau > 1.0, 0.0, 1e-3 / np.sqrt(tau)), np.zeros_like(tau))
+    assert noise_terms(curve).to_dict() == {"noise_density": None, "bias_instability": None,
+                                            "bias_instability_tau_s": None, "random_walk": None}
+
+
+def test_allan_deviation_needs_32_samples_and_spans_one_sample_to_a_ninth_of_the_record():
+    with pytest.raises(ValueError, match="at least 32 samples"):
+        allan_deviation(np.arange(31.0), 10.0)
+    rng = np.random.default_rng(8)
+    short = allan_deviation(rng.standard_normal(32), 10.0)  # 32/9 < 10: the grid still spans one decade
+    np.testing.assert_allclose(short.tau[[0, -1]], [0.1, 1.0])
+    n, rate = 90_000, 50.0
+    curve = allan_deviation(rng.standard_normal(n), rate, points_per_decade=5)
+    clusters = np.round(curve.tau * rate)
+    assert clusters[0] == 1 and clusters[-1] == 10_000  # n/9 = 10⁴: four decades
+    # 5 points per decade from 1 to 10⁴ clusters, rounded to whole clusters, duplicates removed
+    expected = np.unique(np.round(np.logspace(0, 4, 21)))
+    np.testing.assert_array_equal(clusters, expected)
+
+
+@pytest.mark.parametrize(("fall", "rise", "floor_read"), [(-0.5, 0.1, True), (-0.5, 0.05, False),
+                                                          (-0.1, 0.5, False), (-0.2, 0.5, True)])
+def test_a_bias_floor_is_read_only_between_a_real_fall_and_a_real_rise(fall, rise, floor_read):
+    """σ(τ) = (τ/τc)^fall before τc and (τ/τc)^rise after it, times σc: the floor is read (B = σc/0.664 at τc)
+    only if the curve falls steeper than −0.15 before it and rises steeper than +0.075 after it."""
+    tau = _log_grid(1e-2, 1e6, 81)  # τc = 100 s is the 40th point
+    tau_c, sigma_c = tau[40], 1e-5
+    adev = sigma_c * np.where(tau < tau_c, (tau / tau_c) ** fall, (tau / tau_c) ** rise)
+    terms = noise_terms(AllanCurve(tau, adev, np.zeros_like(tau)))
+    if floor_read:
+        assert terms.bias_instability == pytest.approx(sigma_c / BIAS_INSTABILITY_FACTOR, rel=1e-12)
+        assert terms.bias_instability_tau == pytest.approx(tau_c, rel=1e-12)
+    else:
+        assert terms.bias_instability is None and terms.bias_instability_tau is None
