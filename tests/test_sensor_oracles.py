@@ -190,3 +190,72 @@ def test_a_bias_floor_is_read_only_between_a_real_fall_and_a_real_rise(fall, ris
         assert terms.bias_instability_tau == pytest.approx(tau_c, rel=1e-12)
     else:
         assert terms.bias_instability is None and terms.bias_instability_tau is None
+
+
+def test_a_sample_time_fine_wrap_is_undone_only_up_to_a_10_s_forward_step():
+    """2³² − 50 → 99 950 ticks is a forward step of exactly 10⁵ ticks (10 s) after the wrap: undone; one tick more
+    is refused with the line of the later row and both tick counts."""
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import MAX_WRAP_STEP_TICKS, _unwrap_sample_time_fine
+
+    assert MAX_WRAP_STEP_TICKS == 100_000
+    lines = np.array([11, 12, 13])
+    np.testing.assert_array_equal(
+        _unwrap_sample_time_fine(np.array([2.0**32 - 150, 2.0**32 - 50, 99_950.0]), "f", lines), [0, 100, 100_100])
+    with pytest.raises(InputError, match=r"^f: line 13, column 'SampleTimeFine': time goes back from 4294967246 to "
+                                         r"99951 ticks \(not a clock wrap\)"):
+        _unwrap_sample_time_fine(np.array([2.0**32 - 150, 2.0**32 - 50, 99_951.0]), "f", lines)
+
+
+def test_packet_counter_steps_wrap_at_65536_and_half_the_wrap_or_more_is_going_back():
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import COUNTER_BACKWARD, _counter_steps
+
+    assert COUNTER_BACKWARD == 32_768
+    lines = np.array([5, 6, 7, 8])
+    np.testing.assert_array_equal(_counter_steps(np.array([65_534, 65_535, 0, 3]), "f", lines), [1, 1, 3])
+    np.testing.assert_array_equal(_counter_steps(np.array([10, 32_777]), "f", lines), [32_767])  # just below half
+    with pytest.raises(InputError, match=r"^f: line 6, column 'PacketCounter': goes back from 10 to 32778 \(not a "
+                                         r"counter wrap\)"):
+        _counter_steps(np.array([10, 32_778]), "f", lines)
+    with pytest.raises(InputError, match=r"^f: line 7, column 'PacketCounter': packet 4 repeated \(not a counter"):
+        _counter_steps(np.array([3, 4, 4]), "f", lines)
+
+
+def _triads(accel_norm: float, gyro_p99: float) -> tuple[np.ndarray, np.ndarray]:
+    """101 samples: the 99th percentile (numpy's linear rule) is the sorted value at index 0.99·100 = 99 exactly."""
+    accel = np.tile([0.0, 0.0, accel_norm], (101, 1))
+    gyro = np.zeros((101, 3))
+    gyro[99:, 1] = gyro_p99
+    return accel, gyro
+
+
+@pytest.mark.parametrize(("accel_norm", "gyro_p99", "message"), [
+    (0.5, 0.0, r"^f: columns Acc_X\.\.Acc_Z: median \|acc\| = 0\.5 — looks like g"),
+    (1.5, 0.0, r"^f: columns Acc_X\.\.Acc_Z: median \|acc\| = 1\.5 — looks like g"),
+    (2.99, 0.0, r"^f: columns Acc_X\.\.Acc_Z: median \|acc\| = 2\.99 m/s² — a recording on the rig holds gravity"),
+    (30.1, 0.0, r"median \|acc\| = 30\.1 m/s² — a recording on the rig"),
+    (9.81, 10.05, r"^f: columns Gyr_X\.\.Gyr_Z: 99th percentile \|ω\| = 10\.1 — looks like deg/s"),
+    (0.49, 0.0, r"median \|acc\| = 0\.49 m/s² — a recording on the rig"),
+])
+def test_recording_units_are_refused_outside_their_ranges_naming_the_median_or_percentile(accel_norm, gyro_p99,
+                                                                                          message):
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import _check_units
+
+    with pytest.raises(InputError, match=message):
+        _check_units("f", *_triads(accel_norm, gyro_p99))
+
+
+@pytest.mark.parametrize(("accel_norm", "gyro_p99"), [(3.0, 0.0), (30.0, 0.0), (9.81, 10.0)])
+def test_recording_units_at_the_edges_of_their_ranges_are_accepted(accel_norm, gyro_p99):
+    from pipeline.sensor.recording import _check_units
+
+    _check_units("f", *_triads(accel_norm, gyro_p99))
+
+
+def test_a_gap_describes_its_missing_samples_in_words():
+    from pipeline.sensor.recording import Gap
+
+    assert Gap(4, 2.0, 1).describe() == "1 sample missing at 2.000 s"
+    assert Gap(9, 1.2504, 2).describe() == "2 samples missing at 1.250 s"
