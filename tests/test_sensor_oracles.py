@@ -259,3 +259,78 @@ def test_a_gap_describes_its_missing_samples_in_words():
 
     assert Gap(4, 2.0, 1).describe() == "1 sample missing at 2.000 s"
     assert Gap(9, 1.2504, 2).describe() == "2 samples missing at 1.250 s"
+
+
+def test_the_error_model_reads_its_input_rate_from_the_grid_step_wherever_the_run_starts():
+    """A 128 Hz grid from t = 64 s (both exact in binary): the input Nyquist frequency is 64 Hz (63 Hz passes, 64 Hz
+    is refused naming it), and with no output rate the sensor samples the grid itself (the step sets the rate)."""
+    from pipeline.errors import ParameterError
+    from pipeline.sensor.errormodel import SensorModelParams, simulate_sensor
+
+    t = 64.0 + np.arange(512) / 128.0
+    ideal = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], (t.size, 1))
+    sim = simulate_sensor(t, ideal, SensorModelParams(enabled=True, anti_alias_hz=63.0))
+    assert sim.sample_rate == 128.0
+    np.testing.assert_allclose(sim.t, t, rtol=0, atol=1e-9)
+    with pytest.raises(ParameterError, match=r"^sensor\.anti_alias_hz: 64 Hz is not below the input Nyquist "
+                                             r"frequency 64 Hz"):
+        simulate_sensor(t, ideal, SensorModelParams(enabled=True, anti_alias_hz=64.0))
+
+
+def test_the_rest_mask_for_the_initial_rotation_holds_exactly_the_rest_of_the_run(monkeypatch):
+    """The known run rests for its first 12 s (tests/sensor_fixtures.py); the recording starts 3.2 s into it. The
+    mask handed to the initial rotation marks samples inside the rest only (run time < 12 s, prediction rate ~0),
+    and nearly all of the rest's samples (the rest segments are whole 1-s windows: at most the last second lost)."""
+    from sensor_fixtures import known_run
+
+    import pipeline.sensor.analysis as analysis
+    from pipeline.sensor.errormodel import SensorModelParams, simulate_sensor
+    from pipeline.sensor.recording import Prediction, Recording
+
+    seen = []
+    real = analysis.initial_rotation
+
+    def spy(x_s, y_sensor, static_mask, *args, **kwargs):
+        seen.append((x_s.copy(), static_mask.copy()))
+        return real(x_s, y_sensor, static_mask, *args, **kwargs)
+
+    monkeypatch.setattr(analysis, "initial_rotation", spy)
+    t, x = known_run(duration=36.0, rest=12.0)
+    rate, offset = 200.0, 3.2
+    tau = np.arange(int(30.0 * rate)) / rate
+    sim = simulate_sensor(t, x, SensorModelParams(enabled=True, seed=2, output_rate=rate), sample_times=offset + tau)
+    analysis.analyse(Prediction(t, x, "rep", "known run"),
+                     Recording(tau, sim.specific_force, sim.angular_rate, rate, "simulated", "csv"), None)
+    x_thin, mask = seen[0]
+    assert mask.shape == (x_thin.shape[0],)
+    still = np.linalg.norm(x_thin[:, 3:], axis=1) < 2e-3
+    assert mask.any() and np.all(still[mask])  # nothing moving is in the mask
+    rest_samples = np.count_nonzero(still)
+    assert np.count_nonzero(mask) >= rest_samples * (12.0 - offset - 1.0) / (12.0 - offset) - 1
+
+
+def test_report_plot_legend_rows_are_12_px_apart_below_the_frame_top():
+    """Frame top at 22 px: legend row i at 22 + 12 + 12·i px, right-aligned 4 px inside the frame's right edge."""
+    import re
+
+    from pipeline.sensor.report import _svg_plot
+
+    x = np.linspace(0.0, 1.0, 5)
+    series = [(x, x, name, "#000") for name in ("first", "second", "third", "fourth")]
+    svg = _svg_plot(series, title="t", xlabel="x", ylabel="y", width=620, height=240)
+    rows = re.findall(r'<text x="([^"]+)" y="([^"]+)" text-anchor="end" fill="#000">(\w+)</text>', svg)
+    assert [(float(a), float(b), label) for a, b, label in rows] == [
+        (620 - 12 - 4, 34.0, "first"), (604.0, 46.0, "second"), (604.0, 58.0, "third"), (604.0, 70.0, "fourth")]
+
+
+def test_report_plot_with_nothing_to_show_on_log_axes_spans_one_decade_from_1():
+    """Every value ≤ 0 (dropped on log axes): the axes fall back to 1…10 on both, ticks at 10^(k/4), no NaN."""
+    import re
+
+    from pipeline.sensor.report import _svg_plot
+
+    svg = _svg_plot([(np.array([-1.0, 0.0]), np.array([0.0, -2.0]), "empty", "#000")], title="t", xlabel="τ",
+                    ylabel="σ", logx=True, logy=True)
+    assert "nan" not in svg.lower() and "inf" not in svg.lower()
+    ticks = re.findall(r'text-anchor="middle">([^<]+)</text>', svg)[1:]  # after the x label
+    assert ticks == [f"{10 ** (k / 4):.3g}" for k in range(5)]  # 1, 1.78, 3.16, 5.62, 10
