@@ -299,8 +299,10 @@ def test_the_rest_mask_for_the_initial_rotation_holds_exactly_the_rest_of_the_ru
     rate, offset = 200.0, 3.2
     tau = np.arange(int(30.0 * rate)) / rate
     sim = simulate_sensor(t, x, SensorModelParams(enabled=True, seed=2, output_rate=rate), sample_times=offset + tau)
-    analysis.analyse(Prediction(t, x, "rep", "known run"),
-                     Recording(tau, sim.specific_force, sim.angular_rate, rate, "simulated", "csv"), None)
+    result = analysis.analyse(Prediction(t, x, "rep", "known run"),
+                              Recording(tau, sim.specific_force, sim.angular_rate, rate, "simulated", "csv"), None)
+    # 6000 samples at 200 Hz cover 29.995 s of the 36 s run: under 90 % of it, stated with both lengths
+    assert "the recording covers 30.0 s of the 36.0 s run" in result.warnings
     x_thin, mask = seen[0]
     assert mask.shape == (x_thin.shape[0],)
     still = np.linalg.norm(x_thin[:, 3:], axis=1) < 2e-3
@@ -334,3 +336,16 @@ def test_report_plot_with_nothing_to_show_on_log_axes_spans_one_decade_from_1():
     assert "nan" not in svg.lower() and "inf" not in svg.lower()
     ticks = re.findall(r'text-anchor="middle">([^<]+)</text>', svg)[1:]  # after the x label
     assert ticks == [f"{10 ** (k / 4):.3g}" for k in range(5)]  # 1, 1.78, 3.16, 5.62, 10
+
+
+def test_a_recording_shorter_than_5_s_is_refused_before_any_alignment():
+    from pipeline.errors import InputError
+    from pipeline.sensor.analysis import analyse
+    from pipeline.sensor.recording import Prediction, Recording
+
+    t = np.arange(2000) / 100.0
+    run = Prediction(t, np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], (t.size, 1)), "rep", "still run")
+    tau = np.arange(500) / 100.0  # 4.99 s from first to last sample
+    short = Recording(tau, np.tile([0.0, 0.0, 9.81], (tau.size, 1)), np.zeros((tau.size, 3)), 100.0, "rec.csv", "csv")
+    with pytest.raises(InputError, match=r"^rec\.csv: 4\.99 s recorded; at least 5 s are needed to align$"):
+        analyse(run, short, None)
