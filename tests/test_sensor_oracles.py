@@ -349,3 +349,16 @@ def test_a_recording_shorter_than_5_s_is_refused_before_any_alignment():
     short = Recording(tau, np.tile([0.0, 0.0, 9.81], (tau.size, 1)), np.zeros((tau.size, 3)), 100.0, "rec.csv", "csv")
     with pytest.raises(InputError, match=r"^rec\.csv: 4\.99 s recorded; at least 5 s are needed to align$"):
         analyse(run, short, None)
+
+
+def test_simulated_sensor_outputs_compare_by_identity_and_hash():
+    """A result of arrays: ``==`` between two outputs with equal samples is identity (False), never an element-wise
+    comparison (which would raise on the arrays' truth value), and the output is hashable (a dict or cache key)."""
+    from pipeline.sensor.errormodel import SensorModelParams, simulate_sensor
+
+    t = np.arange(200) / 100.0
+    ideal = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], (t.size, 1))
+    first, second = (simulate_sensor(t, ideal, SensorModelParams(enabled=True)) for _ in range(2))
+    np.testing.assert_array_equal(first.specific_force, second.specific_force)
+    assert first == first and first != second
+    assert len({first: 1, second: 2}) == 2
