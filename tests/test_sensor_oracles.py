@@ -1,0 +1,364 @@
+"""Sensor results that were computed and never asserted (issue 22, round 2): each against an independent oracle.
+
+- the least-squares standard errors and residual variance of the error fit, against a direct ``numpy.linalg.lstsq``
+  fit of the sensor-axis design and the textbook covariance σ̂²·(DᵀD)⁻¹ (σ̂² = RSS/(n − 4));
+- the unobservable parameters of an input that never varies get an infinite standard error, the others do not;
+- the vectors-only A and b (accelerometer: I, 0; gyroscope: I and the mean of y − Rᵀx);
+- the Welch segment length and the evenly spaced segment sample of a long record, against per-segment Hann
+  periodograms averaged by hand;
+- the Allan-curve reading (N, B, its τ, K) on curves written in closed form (IEEE Std 952-1997 Annex C), and the
+  Allan deviation's shortest record and τ grid.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pipeline.sensor.allan import BIAS_INSTABILITY_FACTOR, AllanCurve, allan_deviation, noise_terms
+from pipeline.sensor.estimation import MAX_SEGMENTS, _Moments, _spectrum
+
+
+def _noisy_fit_data(n: int = 3000, seed: int = 5):
+    rng = np.random.default_rng(seed)
+    x_s = rng.standard_normal((n, 3)) * np.array([2.0, 1.0, 0.5]) + np.array([0.3, -0.2, 9.81])
+    rotation = Rotation.from_rotvec([0.02, -0.03, 0.05]).as_matrix()
+    matrix = np.eye(3) + np.array([[0.01, 0.002, -0.001], [0.0015, -0.008, 0.003], [-0.002, 0.001, 0.012]])
+    bias = np.array([0.05, -0.03, 0.08])
+    noise = rng.standard_normal((n, 3)) * np.array([0.01, 0.02, 0.04])
+    y = x_s @ (rotation @ matrix.T) + bias + noise
+    return x_s, y, rotation
+
+
+def test_error_fit_standard_errors_and_variance_equal_a_direct_least_squares_fit():
+    x_s, y, rotation = _noisy_fit_data()
+    matrix, bias, matrix_se, bias_se, variance = _Moments.of(x_s, y).fit(rotation)
+    design = np.column_stack([x_s @ rotation, np.ones(x_s.shape[0])])  # row i: (Rᵀ x_i, 1)
+    coef, rss, rank, _ = np.linalg.lstsq(design, y, rcond=None)
+    assert rank == 4
+    sigma2 = rss / (x_s.shape[0] - 4)
+    covariance_unit = np.linalg.inv(design.T @ design)
+    np.testing.assert_allclose(matrix, coef[:3].T, rtol=1e-9)
+    np.testing.assert_allclose(bias, coef[3], rtol=1e-9)
+    np.testing.assert_allclose(variance, sigma2, rtol=1e-6)
+    np.testing.assert_allclose(matrix_se, np.sqrt(np.outer(sigma2, np.diag(covariance_unit)[:3])), rtol=1e-6)
+    np.testing.assert_allclose(bias_se, np.sqrt(sigma2 * covariance_unit[3, 3]), rtol=1e-6)
+
+
+def test_an_input_that_never_varies_gets_infinite_standard_errors_only_where_it_is_unobservable():
+    """x_z always 9.81 (gravity on z, identity mount): A's z column and b are one unknown; x and y are not."""
+    x_s, y, _ = _noisy_fit_data()
+    x_s[:, 2] = 9.81
+    y = x_s @ np.diag([1.01, 0.99, 1.0]).T + np.array([0.1, 0.2, 0.3])
+    matrix, bias, matrix_se, bias_se, _ = _Moments.of(x_s, y).fit(np.eye(3))
+    assert np.all(np.isinf(matrix_se[:, 2])) and np.all(np.isinf(bias_se))
+    assert np.all(np.isfinite(matrix_se[:, :2]))
+    np.testing.assert_allclose(matrix[:, :2], np.diag([1.01, 0.99, 1.0])[:, :2], atol=1e-9)
+    np.testing.assert_allclose(x_s @ matrix.T + bias, y, atol=1e-8)  # the fit still reproduces the data
+
+
+def test_vectors_only_error_matrices_are_identity_with_the_gyroscope_mean_offset():
+    x_s, y, rotation = _noisy_fit_data(n=500)
+    moments = _Moments.of(x_s, y)
+    matrix, bias = moments.vectors_only(rotation, "accel")
+    np.testing.assert_array_equal(matrix, np.eye(3))
+    np.testing.assert_array_equal(bias, np.zeros(3))
+    matrix, bias = moments.vectors_only(rotation, "gyro")
+    np.testing.assert_array_equal(matrix, np.eye(3))
+    np.testing.assert_allclose(bias, np.mean(y - x_s @ rotation, axis=0), rtol=1e-9)
+
+
+def _hann_mean_periodogram(segments: np.ndarray, rate: float) -> np.ndarray:
+    """Mean over segments (S, L, k) of one-sided Hann periodograms, mean removed, written out by hand."""
+    length = segments.shape[1]
+    window = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(length) / length)  # periodic Hann, scipy's default
+    centred = segments - segments.mean(axis=1, keepdims=True)
+    spectrum = np.abs(np.fft.rfft(centred * window[None, :, None], axis=1)) ** 2 / (rate * np.sum(window**2))
+    spectrum[:, 1:] *= 2.0
+    if length % 2 == 0:
+        spectrum[:, -1] /= 2.0  # the Nyquist bin is not doubled
+    return spectrum.mean(axis=0)
+
+
+@pytest.mark.parametrize(("rate", "length"), [(100.0, 1024), (10.0, 256), (400.0, 4096)])
+def test_residual_spectrum_segments_are_the_power_of_two_below_20_s_and_at_least_256(rate, length):
+    """Segment length 2^⌊log₂ max(20·f_s, 256)⌋, half-overlapping: the bin width is f_s/length."""
+    rng = np.random.default_rng(3)
+    residual = rng.standard_normal((3 * length, 2))
+    frequency, psd = _spectrum(residual, rate)
+    assert frequency.size == length // 2 + 1
+    assert frequency[1] == pytest.approx(rate / length, rel=1e-12)
+    starts = np.arange(0, 3 * length - length + 1, length // 2)
+    segments = np.stack([residual[s:s + length] for s in starts])
+    np.testing.assert_allclose(psd, _hann_mean_periodogram(segments, rate), rtol=1e-9)
+
+
+def test_a_short_residual_is_one_segment_of_its_own_length():
+    residual = np.random.default_rng(4).standard_normal((300, 3))
+    frequency, psd = _spectrum(residual, 100.0)
+    assert frequency[1] == pytest.approx(100.0 / 300, rel=1e-12)
+    np.testing.assert_allclose(psd, _hann_mean_periodogram(residual[None], 100.0), rtol=1e-9)
+
+
+def test_a_long_residual_is_a_sample_of_evenly_spaced_whole_segments_without_overlap():
+    """10 Hz, 256-sample segments, 160 of them: 96 chosen at round(linspace(0, 159, 96)), each a whole segment.
+    The residual's amplitude grows along the record, so a different choice gives a different level."""
+    rate, length, count = 10.0, 256, 160
+    rng = np.random.default_rng(6)
+    n = count * length + 100  # a partial segment at the end is left out
+    residual = rng.standard_normal((n, 3)) * np.linspace(1.0, 10.0, n)[:, None]
+    frequency, psd = _spectrum(residual, rate)
+    assert frequency[1] == pytest.approx(rate / length, rel=1e-12)
+    chosen = [round(i * (count - 1) / (MAX_SEGMENTS - 1)) for i in range(MAX_SEGMENTS)]
+    assert MAX_SEGMENTS == 96 and len(set(chosen)) == 96
+    segments = np.stack([residual[c * length:(c + 1) * length] for c in chosen])
+    np.testing.assert_allclose(psd, _hann_mean_periodogram(segments, rate), rtol=1e-9)
+
+
+def _log_grid(first: float, last: float, count: int) -> np.ndarray:
+    return np.exp(np.linspace(math.log(first), math.log(last), count))
+
+
+def test_allan_terms_of_a_pure_white_curve_are_its_density_and_nothing_else():
+    """σ(τ) = N/√τ: slope −1/2 everywhere, the minimum at the last τ (no floor inside the curve, no walk)."""
+    tau = _log_grid(0.01, 100.0, 41)
+    terms = noise_terms(AllanCurve(tau, 3e-4 / np.sqrt(tau), np.zeros_like(tau)))
+    assert terms.noise_density == pytest.approx(3e-4, rel=1e-12)
+    assert terms.bias_instability is None and terms.bias_instability_tau is None and terms.random_walk is None
+
+
+def test_allan_terms_of_a_pure_random_walk_curve_are_its_k_and_nothing_else():
+    """σ(τ) = K·√(τ/3): slope +1/2 everywhere, the minimum at the first τ: no white part, no interior floor."""
+    tau = _log_grid(0.01, 100.0, 41)
+    terms = noise_terms(AllanCurve(tau, 2e-5 * np.sqrt(tau / 3.0), np.zeros_like(tau)))
+    assert terms.random_walk == pytest.approx(2e-5, rel=1e-12)
+    assert terms.noise_density is None and terms.bias_instability is None and terms.bias_instability_tau is None
+
+
+def test_allan_terms_of_white_noise_and_random_walk_by_closed_form():
+    """σ² = N²/τ + K²τ/3 has its minimum at τ* = √3·N/K (σ* = √(2NK/√3)); B = σ_min/0.664 at the grid point
+    nearest τ*; N from the short-τ end and K from the long-τ end, where each term dominates."""
+    density, walk = 2e-4, 2e-6
+    tau = _log_grid(1e-3, 1e5, 161)
+    adev = np.sqrt(density**2 / tau + walk**2 * tau / 3.0)
+    terms = noise_terms(AllanCurve(tau, adev, np.zeros_like(tau)))
+    tau_star = math.sqrt(3.0) * density / walk
+    nearest = int(np.argmin(np.abs(np.log(tau / tau_star))))
+    assert terms.bias_instability_tau == pytest.approx(tau[nearest], rel=1e-12)
+    assert terms.bias_instability == pytest.approx(adev[nearest] / BIAS_INSTABILITY_FACTOR, rel=1e-12)
+    assert terms.bias_instability * 0.664 == pytest.approx(math.sqrt(2 * density * walk / math.sqrt(3)), rel=1e-3)
+    assert terms.noise_density == pytest.approx(density, rel=0.02)
+    assert terms.random_walk == pytest.approx(walk, rel=0.02)
+
+
+def test_a_constant_channel_reads_no_terms():
+    tau = _log_grid(0.01, 10.0, 21)
+    curve = AllanCurve(tau, np.where(tau > 1.0, 0.0, 1e-3 / np.sqrt(tau)), np.zeros_like(tau))
+    assert noise_terms(curve).to_dict() == {"noise_density": None, "bias_instability": None,
+                                            "bias_instability_tau_s": None, "random_walk": None}
+
+
+def test_allan_deviation_needs_32_samples_and_spans_one_sample_to_a_ninth_of_the_record():
+    with pytest.raises(ValueError, match="at least 32 samples"):
+        allan_deviation(np.arange(31.0), 10.0)
+    rng = np.random.default_rng(8)
+    short = allan_deviation(rng.standard_normal(32), 10.0)  # 32/9 < 10: the grid still spans one decade
+    np.testing.assert_allclose(short.tau[[0, -1]], [0.1, 1.0])
+    n, rate = 90_000, 50.0
+    curve = allan_deviation(rng.standard_normal(n), rate, points_per_decade=5)
+    clusters = np.round(curve.tau * rate)
+    assert clusters[0] == 1 and clusters[-1] == 10_000  # n/9 = 10⁴: four decades
+    # 5 points per decade from 1 to 10⁴ clusters, rounded to whole clusters, duplicates removed
+    expected = np.unique(np.round(np.logspace(0, 4, 21)))
+    np.testing.assert_array_equal(clusters, expected)
+
+
+@pytest.mark.parametrize(("fall", "rise", "floor_read"), [(-0.5, 0.1, True), (-0.5, 0.05, False),
+                                                          (-0.1, 0.5, False), (-0.2, 0.5, True)])
+def test_a_bias_floor_is_read_only_between_a_real_fall_and_a_real_rise(fall, rise, floor_read):
+    """σ(τ) = (τ/τc)^fall before τc and (τ/τc)^rise after it, times σc: the floor is read (B = σc/0.664 at τc)
+    only if the curve falls steeper than −0.15 before it and rises steeper than +0.075 after it."""
+    tau = _log_grid(1e-2, 1e6, 81)  # τc = 100 s is the 40th point
+    tau_c, sigma_c = tau[40], 1e-5
+    adev = sigma_c * np.where(tau < tau_c, (tau / tau_c) ** fall, (tau / tau_c) ** rise)
+    terms = noise_terms(AllanCurve(tau, adev, np.zeros_like(tau)))
+    if floor_read:
+        assert terms.bias_instability == pytest.approx(sigma_c / BIAS_INSTABILITY_FACTOR, rel=1e-12)
+        assert terms.bias_instability_tau == pytest.approx(tau_c, rel=1e-12)
+    else:
+        assert terms.bias_instability is None and terms.bias_instability_tau is None
+
+
+def test_a_sample_time_fine_wrap_is_undone_only_up_to_a_10_s_forward_step():
+    """2³² − 50 → 99 950 ticks is a forward step of exactly 10⁵ ticks (10 s) after the wrap: undone; one tick more
+    is refused with the line of the later row and both tick counts."""
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import MAX_WRAP_STEP_TICKS, _unwrap_sample_time_fine
+
+    assert MAX_WRAP_STEP_TICKS == 100_000
+    lines = np.array([11, 12, 13])
+    np.testing.assert_array_equal(
+        _unwrap_sample_time_fine(np.array([2.0**32 - 150, 2.0**32 - 50, 99_950.0]), "f", lines), [0, 100, 100_100])
+    with pytest.raises(InputError, match=r"^f: line 13, column 'SampleTimeFine': time goes back from 4294967246 to "
+                                         r"99951 ticks \(not a clock wrap\)"):
+        _unwrap_sample_time_fine(np.array([2.0**32 - 150, 2.0**32 - 50, 99_951.0]), "f", lines)
+
+
+def test_packet_counter_steps_wrap_at_65536_and_half_the_wrap_or_more_is_going_back():
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import COUNTER_BACKWARD, _counter_steps
+
+    assert COUNTER_BACKWARD == 32_768
+    lines = np.array([5, 6, 7, 8])
+    np.testing.assert_array_equal(_counter_steps(np.array([65_534, 65_535, 0, 3]), "f", lines), [1, 1, 3])
+    np.testing.assert_array_equal(_counter_steps(np.array([10, 32_777]), "f", lines), [32_767])  # just below half
+    with pytest.raises(InputError, match=r"^f: line 6, column 'PacketCounter': goes back from 10 to 32778 \(not a "
+                                         r"counter wrap\)"):
+        _counter_steps(np.array([10, 32_778]), "f", lines)
+    with pytest.raises(InputError, match=r"^f: line 7, column 'PacketCounter': packet 4 repeated \(not a counter"):
+        _counter_steps(np.array([3, 4, 4]), "f", lines)
+
+
+def _triads(accel_norm: float, gyro_p99: float) -> tuple[np.ndarray, np.ndarray]:
+    """101 samples: the 99th percentile (numpy's linear rule) is the sorted value at index 0.99·100 = 99 exactly."""
+    accel = np.tile([0.0, 0.0, accel_norm], (101, 1))
+    gyro = np.zeros((101, 3))
+    gyro[99:, 1] = gyro_p99
+    return accel, gyro
+
+
+@pytest.mark.parametrize(("accel_norm", "gyro_p99", "message"), [
+    (0.5, 0.0, r"^f: columns Acc_X\.\.Acc_Z: median \|acc\| = 0\.5 — looks like g"),
+    (1.5, 0.0, r"^f: columns Acc_X\.\.Acc_Z: median \|acc\| = 1\.5 — looks like g"),
+    (2.99, 0.0, r"^f: columns Acc_X\.\.Acc_Z: median \|acc\| = 2\.99 m/s² — a recording on the rig holds gravity"),
+    (30.1, 0.0, r"median \|acc\| = 30\.1 m/s² — a recording on the rig"),
+    (9.81, 10.05, r"^f: columns Gyr_X\.\.Gyr_Z: 99th percentile \|ω\| = 10\.1 — looks like deg/s"),
+    (0.49, 0.0, r"median \|acc\| = 0\.49 m/s² — a recording on the rig"),
+])
+def test_recording_units_are_refused_outside_their_ranges_naming_the_median_or_percentile(accel_norm, gyro_p99,
+                                                                                          message):
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import _check_units
+
+    with pytest.raises(InputError, match=message):
+        _check_units("f", *_triads(accel_norm, gyro_p99))
+
+
+@pytest.mark.parametrize(("accel_norm", "gyro_p99"), [(3.0, 0.0), (30.0, 0.0), (9.81, 10.0)])
+def test_recording_units_at_the_edges_of_their_ranges_are_accepted(accel_norm, gyro_p99):
+    from pipeline.sensor.recording import _check_units
+
+    _check_units("f", *_triads(accel_norm, gyro_p99))
+
+
+def test_a_gap_describes_its_missing_samples_in_words():
+    from pipeline.sensor.recording import Gap
+
+    assert Gap(4, 2.0, 1).describe() == "1 sample missing at 2.000 s"
+    assert Gap(9, 1.2504, 2).describe() == "2 samples missing at 1.250 s"
+
+
+def test_the_error_model_reads_its_input_rate_from_the_grid_step_wherever_the_run_starts():
+    """A 128 Hz grid from t = 64 s (both exact in binary): the input Nyquist frequency is 64 Hz (63 Hz passes, 64 Hz
+    is refused naming it), and with no output rate the sensor samples the grid itself (the step sets the rate)."""
+    from pipeline.errors import ParameterError
+    from pipeline.sensor.errormodel import SensorModelParams, simulate_sensor
+
+    t = 64.0 + np.arange(512) / 128.0
+    ideal = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], (t.size, 1))
+    sim = simulate_sensor(t, ideal, SensorModelParams(enabled=True, anti_alias_hz=63.0))
+    assert sim.sample_rate == 128.0
+    np.testing.assert_allclose(sim.t, t, rtol=0, atol=1e-9)
+    with pytest.raises(ParameterError, match=r"^sensor\.anti_alias_hz: 64 Hz is not below the input Nyquist "
+                                             r"frequency 64 Hz"):
+        simulate_sensor(t, ideal, SensorModelParams(enabled=True, anti_alias_hz=64.0))
+
+
+def test_the_rest_mask_for_the_initial_rotation_holds_exactly_the_rest_of_the_run(monkeypatch):
+    """The known run rests for its first 12 s (tests/sensor_fixtures.py); the recording starts 3.2 s into it. The
+    mask handed to the initial rotation marks samples inside the rest only (run time < 12 s, prediction rate ~0),
+    and nearly all of the rest's samples (the rest segments are whole 1-s windows: at most the last second lost)."""
+    from sensor_fixtures import known_run
+
+    import pipeline.sensor.analysis as analysis
+    from pipeline.sensor.errormodel import SensorModelParams, simulate_sensor
+    from pipeline.sensor.recording import Prediction, Recording
+
+    seen = []
+    real = analysis.initial_rotation
+
+    def spy(x_s, y_sensor, static_mask, *args, **kwargs):
+        seen.append((x_s.copy(), static_mask.copy()))
+        return real(x_s, y_sensor, static_mask, *args, **kwargs)
+
+    monkeypatch.setattr(analysis, "initial_rotation", spy)
+    t, x = known_run(duration=36.0, rest=12.0)
+    rate, offset = 200.0, 3.2
+    tau = np.arange(int(30.0 * rate)) / rate
+    sim = simulate_sensor(t, x, SensorModelParams(enabled=True, seed=2, output_rate=rate), sample_times=offset + tau)
+    result = analysis.analyse(Prediction(t, x, "rep", "known run"),
+                              Recording(tau, sim.specific_force, sim.angular_rate, rate, "simulated", "csv"), None)
+    # 6000 samples at 200 Hz cover 29.995 s of the 36 s run: under 90 % of it, stated with both lengths
+    assert "the recording covers 30.0 s of the 36.0 s run" in result.warnings
+    x_thin, mask = seen[0]
+    assert mask.shape == (x_thin.shape[0],)
+    still = np.linalg.norm(x_thin[:, 3:], axis=1) < 2e-3
+    assert mask.any() and np.all(still[mask])  # nothing moving is in the mask
+    rest_samples = np.count_nonzero(still)
+    assert np.count_nonzero(mask) >= rest_samples * (12.0 - offset - 1.0) / (12.0 - offset) - 1
+
+
+def test_report_plot_legend_rows_are_12_px_apart_below_the_frame_top():
+    """Frame top at 22 px: legend row i at 22 + 12 + 12·i px, right-aligned 4 px inside the frame's right edge."""
+    import re
+
+    from pipeline.sensor.report import _svg_plot
+
+    x = np.linspace(0.0, 1.0, 5)
+    series = [(x, x, name, "#000") for name in ("first", "second", "third", "fourth")]
+    svg = _svg_plot(series, title="t", xlabel="x", ylabel="y", width=620, height=240)
+    rows = re.findall(r'<text x="([^"]+)" y="([^"]+)" text-anchor="end" fill="#000">(\w+)</text>', svg)
+    assert [(float(a), float(b), label) for a, b, label in rows] == [
+        (620 - 12 - 4, 34.0, "first"), (604.0, 46.0, "second"), (604.0, 58.0, "third"), (604.0, 70.0, "fourth")]
+
+
+def test_report_plot_with_nothing_to_show_on_log_axes_spans_one_decade_from_1():
+    """Every value ≤ 0 (dropped on log axes): the axes fall back to 1…10 on both, ticks at 10^(k/4), no NaN."""
+    import re
+
+    from pipeline.sensor.report import _svg_plot
+
+    svg = _svg_plot([(np.array([-1.0, 0.0]), np.array([0.0, -2.0]), "empty", "#000")], title="t", xlabel="τ",
+                    ylabel="σ", logx=True, logy=True)
+    assert "nan" not in svg.lower() and "inf" not in svg.lower()
+    ticks = re.findall(r'text-anchor="middle">([^<]+)</text>', svg)[1:]  # after the x label
+    assert ticks == [f"{10 ** (k / 4):.3g}" for k in range(5)]  # 1, 1.78, 3.16, 5.62, 10
+
+
+def test_a_recording_shorter_than_5_s_is_refused_before_any_alignment():
+    from pipeline.errors import InputError
+    from pipeline.sensor.analysis import analyse
+    from pipeline.sensor.recording import Prediction, Recording
+
+    t = np.arange(2000) / 100.0
+    run = Prediction(t, np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], (t.size, 1)), "rep", "still run")
+    tau = np.arange(500) / 100.0  # 4.99 s from first to last sample
+    short = Recording(tau, np.tile([0.0, 0.0, 9.81], (tau.size, 1)), np.zeros((tau.size, 3)), 100.0, "rec.csv", "csv")
+    with pytest.raises(InputError, match=r"^rec\.csv: 4\.99 s recorded; at least 5 s are needed to align$"):
+        analyse(run, short, None)
+
+
+def test_simulated_sensor_outputs_compare_by_identity_and_hash():
+    """A result of arrays: ``==`` between two outputs with equal samples is identity (False), never an element-wise
+    comparison (which would raise on the arrays' truth value), and the output is hashable (a dict or cache key)."""
+    from pipeline.sensor.errormodel import SensorModelParams, simulate_sensor
+
+    t = np.arange(200) / 100.0
+    ideal = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], (t.size, 1))
+    first, second = (simulate_sensor(t, ideal, SensorModelParams(enabled=True)) for _ in range(2))
+    np.testing.assert_array_equal(first.specific_force, second.specific_force)
+    assert first == first and first != second
+    assert len({first: 1, second: 2}) == 2
