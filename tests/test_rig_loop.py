@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -268,6 +269,33 @@ def test_the_creep_weight_is_its_closed_form_at_constant_speeds() -> None:
     np.testing.assert_allclose(weight[200:-200, :3], [[0.5, 0.9, 0.0]] * 1600, atol=1e-12)
     np.testing.assert_allclose(weight[:, 3], 1.0)
     assert weight[1000, 4] == pytest.approx(0.01**2 / (0.01**2 + settings.creep_speed**2))
+
+
+def test_the_creep_learning_is_the_inverse_of_the_slow_lag_where_joints_creep() -> None:
+    """Where w = 0 the creep learning of a sine e = sin(2πft) is γ·|1 + j2πfτ|/(1 + (f/f_c)⁴)·sin(2πft + atan(2πfτ))
+    (hand: f = 0.5 Hz, τ = 0.4 s, f_c = 1 Hz, γ = 0.5 → amplitude 0.5·√(1 + 1.2566²)/1.0625 = 0.7557, lead
+    51.5°), and a constant offset c of the error becomes γ·c (H(0) = γ; a first version added it unscaled, which
+    pushed creeping joints by the whole offset at every update); where w = 1 it is 0; with γ = 0 it is off."""
+    from pipeline.rig.learning.friction import FrictionAware, creep_learning
+
+    settings = FrictionAware(creep_gain=0.5, creep_lag=0.4, creep_cutoff=1.0)
+    t = np.arange(4000) * PERIOD
+    f = 0.5
+    offset = 3e-5
+    error = np.repeat((offset + np.sin(2 * np.pi * f * t))[:, None], 6, axis=1)
+    weight = np.zeros_like(error)
+    weight[:, 5] = 1.0
+    out = creep_learning(error, weight, PERIOD, settings)
+    lead = math.atan(2 * math.pi * f * 0.4)
+    amplitude = 0.5 * math.hypot(1.0, 2 * math.pi * f * 0.4) / (1.0 + 0.5**4)
+    middle = slice(1000, 3000)
+    np.testing.assert_allclose(out[middle, 0], 0.5 * offset + amplitude * np.sin(2 * np.pi * f * t[middle] + lead),
+                               atol=2e-3)
+    small = creep_learning(np.full_like(error, offset), weight, PERIOD, settings)
+    np.testing.assert_allclose(small[middle, 0], 0.5 * offset, rtol=1e-6)
+    assert amplitude == pytest.approx(0.7557, abs=1e-4)
+    np.testing.assert_array_equal(out[:, 5], 0.0)
+    np.testing.assert_array_equal(creep_learning(error, weight, PERIOD, FrictionAware(creep_gain=0.0)), 0.0)
 
 
 def _reversing_plant(command: np.ndarray, amplitude: float) -> np.ndarray:

@@ -40,6 +40,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from pipeline.errors import ParameterError
+from pipeline.rig.precompensation import shape_trajectory
 from pipeline.rig.reversal import ReversalFit, fit_reversal, reversal_error
 from pipeline.rig.tracking import TrackingModel, simulate_tracking
 
@@ -55,12 +56,19 @@ class FrictionAware:
     creep_speed: float = 5e-4  # rad/s, v_c of the learning weight (0.03 °/s)
     creep_window: float = 0.2  # s, moving average of the weight
     inner_iterations: int = 5  # fixed-point iterations on the model (1 = the linear step)
+    creep_gain: float = 0.0  # γ of the slow creep learning (0: creeping joints are not pushed)
+    creep_lag: float = 0.4  # s, τ of the slow lag the stuck arm answers with; the creep learning inverts it
+    creep_cutoff: float = 1.0  # Hz, low-pass of the creep learning
 
     def __post_init__(self) -> None:
-        for name in ("sign_speed", "creep_speed", "creep_window"):
+        for name in ("sign_speed", "creep_speed", "creep_window", "creep_cutoff"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ParameterError(f"learning friction: {name} {value!r} must be a positive number")
+        for name in ("creep_gain", "creep_lag"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterError(f"learning friction: {name} {value!r} must be a number ≥ 0")
         if self.inner_iterations < 1:
             raise ParameterError(f"learning friction: inner_iterations {self.inner_iterations!r} must be ≥ 1")
 
@@ -86,6 +94,22 @@ def creep_weight(ideal: np.ndarray, period: float, joints: np.ndarray, settings:
         raw = speed[:, j] ** 2 / (speed[:, j] ** 2 + settings.creep_speed**2)
         weight[:, j] = uniform_filter1d(raw, width, mode="nearest")
     return weight
+
+
+def creep_learning(error: np.ndarray, weight: np.ndarray, period: float, settings: FrictionAware) -> np.ndarray:
+    """(1 − w)·H(e): where a joint creeps, the error through H(f) = γ(1 + j2πfτ)/(1 + (f/f_c)⁴), the inverse of
+    the slow lag 1/(1 + sτ) the stuck arm answers with, low-passed (zero phase)."""
+    if settings.creep_gain == 0.0:
+        return np.zeros_like(error)
+
+    def response(_joint: int, frequency: np.ndarray) -> np.ndarray:
+        return settings.creep_gain * (1.0 + 2j * np.pi * frequency * settings.creep_lag) / (
+            1.0 + (frequency / settings.creep_cutoff) ** 4)
+
+    start = error[:1]  # shape_trajectory adds the first sample back unshaped; H(0) = γ
+    shaped = shape_trajectory(error - start, response, period, lead_time=1.0 + 4.0 / settings.creep_cutoff)
+    shaped += settings.creep_gain * start
+    return (1.0 - weight) * shaped
 
 
 def friction_model(plant: TrackingModel, reversal: ReversalFit, period: float, sign_speed: float
@@ -118,10 +142,11 @@ def friction_aware_step(ideal: np.ndarray, command: np.ndarray, measured: np.nda
     weight = creep_weight(ideal, period, reversal.kept, settings)
     repeatable = measured - model(command)  # d: what the model does not explain, kept
     current, residual = command, ideal - measured
+    creep = creep_learning(residual, weight, period, settings)
     history: list[float] = []
     predicted = measured
-    for _ in range(settings.inner_iterations if reversal.any else 1):
-        candidate = step(current, weight * residual)
+    for k in range(settings.inner_iterations if reversal.any else 1):
+        candidate = step(current, weight * residual + (creep if k == 0 else 0.0))
         candidate_prediction = repeatable + model(candidate)
         candidate_residual = ideal - candidate_prediction
         rms = float(np.sqrt(np.mean(candidate_residual**2)))
