@@ -56,7 +56,11 @@ class FrictionAware:
     creep_speed: float = 5e-4  # rad/s, v_c of the learning weight (0.03 °/s)
     creep_window: float = 0.2  # s, moving average of the weight
     inner_iterations: int = 5  # fixed-point iterations on the model (1 = the linear step)
-    creep_gain: float = 0.0  # γ of the slow creep learning (0: creeping joints are not pushed)
+    # γ of the slow creep learning (0: creeping joints are not pushed). Off: measured on the harder twin (60 s,
+    # wy after five updates, twin's own gyro), SMART SiX braking 2.98 % (0) → 2.93 (0.05), 2.84 (0.3), 2.85 (0.5),
+    # 3.74 (1.0), 6.85 % (1.5); UR10 braking 4.03 → 3.94 % (0.5), 4.93 (1.0); but the robust UR10 traction accel
+    # case (identified, friction ×2) fy after five 2.75 → 3.03 % (0.5), above its 3 % (issue 18, branch i18c).
+    creep_gain: float = 0.0
     creep_lag: float = 0.4  # s, τ of the slow lag the stuck arm answers with; the creep learning inverts it
     creep_cutoff: float = 1.0  # Hz, low-pass of the creep learning
 
