@@ -47,10 +47,17 @@ def _write_log(path: Path, t: np.ndarray, q: np.ndarray, names: list[str]) -> Pa
 
 
 def identified_rig(robot: str, variant: str, folder: Path) -> Path:
-    """excitation → the twin (nominal friction) → identify: the rig.json an engineer would have."""
+    """excitation → the twin (nominal friction) → identify: the rig.json an engineer would have.
+
+    The excitation is written at 2 ms, the period the loop below plays its commands at (a run's cmd_*), not at the
+    robot's controller cycle that ``workbench excitation`` uses (8 ms on a CB-series UR10): a model identified from
+    8-ms rows carries their hold, which 2-ms commands do not have (robust UR10 traction fy 3.09 % after four
+    updates with it, 1.53 % with 2-ms rows)."""
+    from pipeline.kinematics.robots import load_robot
+    from pipeline.rig.excitation import ExcitationParams, write_excitation
     from pipeline.rig.identify import identify, read_joint_log, write_identification
 
-    assert cli(["excitation", "--robot", robot, "--out", str(folder / "excitation")]) == 0
+    write_excitation(load_robot(robot), folder / "excitation", ExcitationParams(period=0.002, reversal_segment=6.0))
     commanded = read_joint_log(folder / "excitation" / "excitation.csv", "commanded")
     log = play(twin_params(robot, variant, seed=SEED), commanded.t, commanded.q)
     measured = _write_log(folder / "excitation_measured.csv", log.t, log.q, [c[2:] for c in commanded.columns])
