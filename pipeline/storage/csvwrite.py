@@ -30,21 +30,23 @@ from pipeline.storage.significant import round_significant_fast as round_signifi
 ROWS_PER_BLOCK = 10_000  # rows per record batch: 100 000 cost 3x the memory (220 MB more peak RSS) and more CPU
 
 
-def flat_columns(columns: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """The tables' columns as 1-D float arrays (an (N, k) block gives k columns)."""
-    return [np.asarray(column, dtype=float) for column in _stored_columns(columns)]
+def flat_columns(header: Sequence[str], columns: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """The tables' columns as 1-D arrays (an (N, k) block gives k columns), integer and float32 columns left as
+    they are (odometry.csv's pulse counts and phase codes): each block is converted to float as it is written, so
+    no full-length float copy is made; the values written are the same.
 
-
-def _stored_columns(columns: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """The tables' columns as 1-D arrays, integer columns left as integers (odometry.csv's pulse counts and
-    phase codes): each block is converted as it is written, so no full-length float copy is made; the values
-    written are the same."""
+    Raises ValueError on a non-finite value (the pipeline never writes NaN) or a header of the wrong length."""
     flat: list[np.ndarray] = []
     for column in columns:
         array = np.asarray(column)
         if array.dtype.kind not in "iuf":
             array = np.asarray(column, dtype=float)
         flat += [array] if array.ndim == 1 else [array[:, j] for j in range(array.shape[1])]
+    if len(flat) != len(header):
+        raise ValueError(f"{len(header)} column names for {len(flat)} columns")
+    for column in flat:
+        if not np.all(np.isfinite(column)):
+            raise ValueError("refusing to write non-finite values")  # the pipeline must never produce them
     return flat
 
 
@@ -61,12 +63,7 @@ def write_csv(
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
-    flat = _stored_columns(columns)
-    if len(flat) != len(header):
-        raise ValueError(f"{len(header)} column names for {len(flat)} columns")
-    for column in flat:
-        if not np.all(np.isfinite(column)):
-            raise ValueError("refusing to write non-finite values")  # the pipeline must never produce them
+    flat = flat_columns(header, columns)
     handle.write((",".join(header) + "\n").encode())
     rows = flat[0].shape[0] if flat else 0
     names = [f"c{j}" for j in range(len(flat))]  # the header is ours: pyarrow's would be quoted

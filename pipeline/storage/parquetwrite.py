@@ -33,18 +33,13 @@ def write_parquet(
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    flat = flat_columns(columns)
-    if len(flat) != len(header):
-        raise ValueError(f"{len(header)} column names for {len(flat)} columns")
-    for column in flat:
-        if not np.all(np.isfinite(column)):
-            raise ValueError("refusing to write non-finite values")  # the pipeline must never produce them
+    flat = flat_columns(header, columns)
     schema = pa.schema([(name, pa.float64()) for name in header])
     rows = flat[0].shape[0] if flat else 0
     with pq.ParquetWriter(handle, schema, compression="zstd", use_dictionary=False,
                           use_byte_stream_split=True) as writer:
         for start in range(0, rows, ROWS_PER_GROUP):
-            block = [column[start : start + ROWS_PER_GROUP] for column in flat]
+            block = [np.asarray(column[start : start + ROWS_PER_GROUP], dtype=float) for column in flat]
             if significant is not None:
                 block = [round_significant_fast(values, significant) for values in block]
             writer.write_table(pa.table([pa.array(values) for values in block], schema=schema))
