@@ -163,14 +163,21 @@ class PoolExecutor:
 
         pending = iter(runs)
         in_flight: dict[Any, RunSpec] = {}
+        held: list[RunSpec] = []  # runs a broken pool refused at submit: they run on the fresh pool
         window = self.in_flight
 
         def fill() -> None:
             while len(in_flight) < window:
-                run = next(pending, None)
+                run = held.pop(0) if held else next(pending, None)
                 if run is None:
                     return
-                in_flight[self._pool.submit(execute_run, run)] = run
+                try:
+                    in_flight[self._pool.submit(execute_run, run)] = run
+                except BrokenProcessPool:  # a worker died since the last wait: the runs in flight will say so
+                    held.insert(0, run)
+                    if in_flight:
+                        return
+                    self._restart()
 
         fill()
         while in_flight:
@@ -187,9 +194,13 @@ class PoolExecutor:
                 for run in list(in_flight.values()):
                     yield run, _crashed(run, "process pool broken")
                 in_flight.clear()
-                self._pool.shutdown(wait=False, cancel_futures=True)
-                self._pool = self._start()
+                self._restart()
             fill()
+
+    def _restart(self) -> None:
+        """Drop a broken pool and start a fresh one."""
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = self._start()
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
