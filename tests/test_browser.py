@@ -1,8 +1,8 @@
 """The workbench in Debian's Chromium (Playwright, sync API), as a test engineer meets it (issue 14).
 
 Helpers here are reused by ``bench/bench_browser.py`` (change → preview, verdict, plots latency) and
-``tests/test_browser_tuning.py``; the tests of this module share one workbench and one Chromium
-(:func:`shared_workbench`), each on its own page with the parameters reset.
+``tests/test_browser_tuning.py``; the tests of this module share one workbench, one Chromium and one page
+(:func:`shared_workbench`), the parameters reset before each test.
 
 Cutoffs are Mantine number inputs labelled "cutoff (Hz)" (``label[for=id]``): typing sets the value in Hz, and
 ↑/↓ on the focused box step it by 0.01 Hz. A result is on screen when the status line shows its number
@@ -98,28 +98,29 @@ def chromium_page(port: int) -> Iterator:
 
 
 @pytest.fixture(scope="module")
-def shared_workbench(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Workbench, int]]:
-    """One workbench (``SHORT``) and one Chromium for all the browser tests of a module; each test gets its own
-    page on a state reset to ``SHORT`` (:func:`workbench_page`). A server, its first recompute and a browser
-    launch cost ~10 s per test on the 2-core machine."""
+def shared_workbench(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Workbench, int, object]]:
+    """One workbench (``SHORT``), one Chromium and one page for all the browser tests of a module
+    (:func:`workbench_page` resets the state before each test). A server, its first recompute, a browser launch
+    and a page load cost 5–10 s of Chromium CPU each on the 2-core machine (the page alone builds ~7 700 DOM
+    nodes and 21 charts), so the page is opened once, not once per test."""
     with running_workbench(tmp_path_factory.mktemp("sessions"), SHORT) as (app, port), chromium() as browser:
-        yield app, port, browser
+        yield app, port, open_page(browser, port)
 
 
 @pytest.fixture
 def workbench_page(shared_workbench: tuple[Workbench, int, object]) -> Iterator[contextlib.AbstractContextManager]:
     """``with workbench_page as (app, port, page):`` the module's workbench with every parameter back at
-    ``SHORT``, on a new page (closed after the test)."""
-    app, port, browser = shared_workbench
+    ``SHORT`` and the module's page on the Tune and Plots tabs, showing the current result. A test that needs a
+    folder in a given state (open or closed) sets it itself: the page keeps what the previous test left."""
+    app, port, page = shared_workbench
     assert app.wait(120)
     if app.state != params_to_dict(SHORT) or app.refused:
         app.set_params(SHORT)
         assert app.wait(120) and app.result is not None and app.result.params == SHORT, app.status.content
-    page = open_page(browser, port)
-    try:
-        yield contextlib.nullcontext((app, port, page))
-    finally:
-        page.close()
+    for tab in ("Tune", "Plots"):  # the control panel's first tab and the analysis panel's
+        page.get_by_role("tab", name=tab).click()
+    wait_for_result(page, app.results)
+    yield contextlib.nullcontext((app, port, page))
 
 
 def dismiss_webgl_notice(page) -> None:  # noqa: ANN001
@@ -343,6 +344,8 @@ def test_a_closed_folder_gets_no_plot_data_until_it_is_opened(workbench_page) ->
     with workbench_page as (app, port, page):
         view, joints = app.analysis, app.analysis.joint_pos_plot
         title = "position (±1 = limit)"
+        if view.open_folders.is_open(JOINTS_FOLDER):  # an earlier test on this page left it open
+            page.get_by_text(JOINTS_FOLDER, exact=True).click()
         wait_until(lambda: not view.open_folders.is_open(JOINTS_FOLDER))  # this page has reported (folder closed)
         assert view.open_folders.is_open("Signals: reproduced vs reference")
         report = page.get_by_text(REPORT_LABEL, exact=True)
