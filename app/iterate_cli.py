@@ -36,7 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "friction-aware model (reversal error, creeping joints not pushed)")
     p.add_argument("--step-back", action="store_true", help="a joint whose speed error grew by more than 10 %% "
                    "since the play before goes halfway back to the command before (default: off)")
-    p.add_argument("--imu", help="a trusted reference IMU recording as the error signal (not implemented yet)")
+    p.add_argument("--imu", help="a trusted reference IMU's recording of the play (sensor-test formats, in the "
+                   "sensor frame's axes) whose error is learned instead of the encoders' above 0.1 Hz")
     p.add_argument("--quiet", action="store_true", help="print only the written folder")
 
 
@@ -45,9 +46,6 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.rig.learning.ilc import Uncertainty
     from pipeline.rig.learning.iterate import DEFAULT_FRICTION, iterate
 
-    if args.imu is not None:
-        raise InputError("--imu: learning from a reference IMU recording is not implemented yet; iterate on the "
-                         "joint log (--measured) and check the sensor with `workbench sensor-test`")
     if not (0.0 <= args.bandwidth_uncertainty < 1.0):
         raise InputError(f"--bandwidth-uncertainty: {args.bandwidth_uncertainty!r} must be in [0, 1)")
     if not (0.0 <= args.delay_uncertainty <= 0.1):
@@ -56,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
                      measured_format=args.measured_format,
                      uncertainty=Uncertainty(args.bandwidth_uncertainty, args.delay_uncertainty), gain=args.gain,
                      identify_from_run=not args.no_fit, friction=None if args.linear_step else DEFAULT_FRICTION,
-                     safeguard=args.step_back)
+                     safeguard=args.step_back, imu=args.imu)
     if not args.quiet:
         print(summary_lines(result.report))
     print(f"wrote {args.out}")

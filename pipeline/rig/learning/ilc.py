@@ -249,17 +249,21 @@ class LearningUpdate:
 def learn(ideal: np.ndarray, command: np.ndarray, measured: np.ndarray, period: float, learning: TrackingModel,
           plant: TrackingModel, joint_names: tuple[str, ...], *, feedforward: np.ndarray | None = None,
           max_cutoff_hz: float = 15.0, uncertainty: Uncertainty | None = None, gain: float = 1.0,
-          check_measured: bool = True, friction: FrictionAware | None = None) -> LearningUpdate:
+          check_measured: bool = True, friction: FrictionAware | None = None,
+          response_from: np.ndarray | None = None) -> LearningUpdate:
     """u_{k+1} = u_0 + Q(u_k − u_0 + L e_k) on (N, n) arrays (see the module docstring); ``feedforward`` is u_0
     (None: ``command``, the first iteration). ``check_measured``: also check the convergence condition on the
     response measured in this play (:func:`measured_response`). ``friction``: solve for the next command on the
-    friction-aware model of :mod:`pipeline.rig.learning.friction` (None: the linear step alone)."""
+    friction-aware model of :mod:`pipeline.rig.learning.friction` (None: the linear step alone).
+    ``response_from``: the joints the measured response is estimated from (default ``measured``; with a reference
+    IMU as the error signal, ``measured`` is the IMU's view of the joints and the response is still the encoders')."""
     uncertainty = Uncertainty() if uncertainty is None else uncertainty
     if not (math.isfinite(gain) and gain > 0.0):
         raise ConvergenceRefused(f"learning: gain {gain!r} must be a positive number (1 = the model's inverse)")
     ideal, command, measured = (np.asarray(a, dtype=float) for a in (ideal, command, measured))
     base = command if feedforward is None else np.asarray(feedforward, dtype=float)
-    response = measured_response(command, measured, period) if check_measured else None
+    responded = measured if response_from is None else np.asarray(response_from, dtype=float)
+    response = measured_response(command, responded, period) if check_measured else None
     check = choose_cutoff(learning, plant, period, max_cutoff_hz, uncertainty, joint_names, gain, response)
     error = ideal - measured
     cutoff = check.cutoff_hz

@@ -209,6 +209,13 @@ def _imu(robot: Any, t: np.ndarray, q: np.ndarray, period: float) -> np.ndarray:
     return np.hstack([imu.specific_force, imu.angular_rate])
 
 
+def _imu_entry(from_imu: Any, reference: np.ndarray, rate: float, params: Any) -> dict[str, Any]:
+    """What ``--imu`` learned from: the recording, its alignment and its own NRMSE against the reference."""
+    channels, _ = signal_metrics(reference, from_imu.recording, rate, params.metrics)
+    return {"from": "imu recording", **from_imu.to_dict(),
+            "recording_nrmse": {name: channels[name].nrmse for name in MODE_CHANNELS[params.mode]}}
+
+
 def _channel_entry(metrics: MetricsResult) -> dict[str, Any]:
     return {
         name: {
@@ -282,6 +289,7 @@ def iterate(
     identify_from_run: bool = True,
     friction: FrictionAware | None = DEFAULT_FRICTION,
     safeguard: bool = False,
+    imu: str | os.PathLike[str] | Any | None = None,
 ) -> Iteration:
     """One iteration (see the module docstring). ``out_dir`` None: compute and check, write nothing.
 
@@ -294,6 +302,9 @@ def iterate(
     (:mod:`pipeline.rig.learning.friction`); None: the linear step u + L·e alone. ``safeguard`` (off by default,
     see :mod:`pipeline.rig.learning.safeguard` for why): a joint whose error grew since the play before goes
     halfway back (needs DIR to be written by ``iterate``, whose ``cp_*`` is the command played before).
+    ``imu``: a trusted reference IMU's recording (a path in a ``sensor-test`` format, or a Recording) whose error
+    against the reference is learned instead of the encoders' above 0.1 Hz (:mod:`pipeline.rig.learning.imu_error`);
+    the verdict stays on ``meas_*`` (the encoders' IMU), the recording's own NRMSE is in the entry.
     """
     from pipeline.files.params import params_from_dict
     from pipeline.kinematics.robots import load_robot
@@ -339,9 +350,19 @@ def iterate(
             plant, model_name = fallback, fallback_name
     learning = plant if learning_model is None else learning_model
     feedforward = run.feedforward if run.feedforward is not None else played
-    update = learn(ideal, played, aligned.measured, run.period, learning, plant, names, feedforward=feedforward,
+    reference = np.asarray(run.reference_imu)
+    measured_imu = _imu(robot, run.t, aligned.measured, run.period)
+    learned_from, from_imu = aligned.measured, None
+    if imu is not None:
+        from pipeline.rig.learning.imu_error import imu_joint_error, load_imu_recording
+
+        recording = load_imu_recording(imu) if isinstance(imu, str | os.PathLike) else imu
+        from_imu = imu_joint_error(robot, run.t, run.period, aligned.measured, ideal,
+                                   _imu(robot, run.t, ideal, run.period), recording, params.mode, measured_imu)
+        learned_from = ideal - from_imu.error  # the joints as the IMU sees them: learn() reads ideal − this
+    update = learn(ideal, played, learned_from, run.period, learning, plant, names, feedforward=feedforward,
                    max_cutoff_hz=params.rig.precompensation_cutoff, uncertainty=uncertainty, gain=gain,
-                   friction=friction)
+                   friction=friction, response_from=aligned.measured)
     previous = _previous_play(header.table("joints"), names) if safeguard else None
     back = None if previous is None else step_back(ideal, played, aligned.measured, previous["command"],
                                                    previous["measured"], update.command, run.period)
@@ -352,8 +373,6 @@ def iterate(
                            params.rig.payload)
 
     rate = 1.0 / run.period
-    reference = np.asarray(run.reference_imu)
-    measured_imu = _imu(robot, run.t, aligned.measured, run.period)
     # the next play as the model sees it: what the arm did plus the model's response to the change of command (a
     # repeatable disturbance stays in it; P̂·u_{k+1} alone would drop it); with the friction-aware step the model's
     # reversal error moves with the command: d + P̂_f(u_{k+1})
@@ -398,6 +417,7 @@ def iterate(
         "predicted_next": {name: predicted_channels[name].nrmse for name in MODE_CHANNELS[params.mode]},
         "model_departure": departure,
         "verdict_passed": judged.passed,
+        "error_signal": "encoders" if from_imu is None else _imu_entry(from_imu, reference, rate, params),
     }
     history.append(entry)
     out_report = dict(report)
