@@ -1,7 +1,7 @@
 """Figures of the rig loop (issue 18, item 7): error per iteration of ``workbench iterate`` on the digital twin.
 
     PYTHONPATH=. .venv/bin/python bench/rig_loop.py [--iterations 5] [--quick] [--gain 1] [--linear-step]
-        [--json out.json]
+        [--drift-speed 0.003] [--only accel gyro robust] [--json out.json]
 
 For robot × scenario (60 s) × twin variant (nominal, harder; seeded) × mode: run (the robot's default rig model,
 pre-compensated), then play on the twin → write the joint log (``t,q_<joint>`` CSV) → ``iterate`` (the log on the
@@ -68,9 +68,10 @@ def identified_rig(robot: str, variant: str, folder: Path) -> Path:
 
 def loop_case(folder: Path, robot: str, scenario: str, mode: str, variant: str, iterations: int,
               friction_scale: float = 1.0, rig: Path | None = None, duration: float = 60.0,
-              gain: float = 1.0, linear_step: bool = False) -> list[dict]:
+              gain: float = 1.0, linear_step: bool = False, drift_speed: float | None = None) -> list[dict]:
     params = folder / "params.json"
-    params.write_text(json.dumps({"scenario": {"duration": duration}}))
+    clik = {} if drift_speed is None else {"clik": {"drift_speed": drift_speed}}
+    params.write_text(json.dumps({"scenario": {"duration": duration}, **clik}))
     current = folder / "it0"
     args = ["run", "--scenario", scenario, "--robot", robot, "--mode", mode, "--params", str(params),
             "--out", str(current), "--quiet"]
@@ -139,6 +140,8 @@ def main() -> None:
     parser.add_argument("--json", help="also write the raw rows here")
     parser.add_argument("--gain", type=float, default=1.0, help="learning gain of every iterate (iterate --gain)")
     parser.add_argument("--linear-step", action="store_true", help="the linear update alone (iterate --linear-step)")
+    parser.add_argument("--drift-speed", type=float, default=None,
+                        help="gyro-mode null-space drift of the pitch joints, rad/s (clik.drift_speed; 0 = off)")
     parser.add_argument("--only", nargs="+", choices=("accel", "gyro", "robust"), default=("accel", "gyro", "robust"),
                         help="which tables to run")
     args = parser.parse_args()
@@ -164,7 +167,7 @@ def main() -> None:
             twin_variant, _, without = variant.partition(", ")
             results[name] = loop_case(folder, robot, scenario, mode, twin_variant, args.iterations,
                                       friction_scale=0.0 if without else 1.0, gain=args.gain,
-                                      linear_step=args.linear_step)
+                                      linear_step=args.linear_step, drift_speed=args.drift_speed)
             print(table(name, {name: results[name]}), flush=True)
         for robot in (("smart_six", "ur10") if "robust" in args.only else ()):
             rig = identified_rig(robot, "harder", root / f"identify-{robot}")

@@ -34,6 +34,7 @@ import pinocchio as pin
 from scipy.spatial.transform import Rotation, Slerp
 
 from pipeline.errors import ParameterError
+from pipeline.kinematics.drift import LIMIT_MARGIN, drift_velocity
 from pipeline.kinematics.manipulability import manipulability_gradient_analytic, manipulability_gradient_numeric
 from pipeline.kinematics.robots import Robot
 from pipeline.kinematics.types import (
@@ -277,6 +278,9 @@ def run_clik_reference(
     )
 
     q = np.array(robot.neutral_q if q_start is None else q_start, dtype=float)
+    drift = drift_velocity(robot, q, params.drift_speed) if redundant and not accel_mode else np.zeros(nv)
+    drifting = bool(np.any(drift))
+    position_target = np.array(neutral_position, dtype=float)  # p_t: the neutral position, moved by the drift
     q_out = np.empty((steps, nv))
     dq_out = np.empty((steps, nv))
     position_error = np.empty((steps, 3))
@@ -321,10 +325,22 @@ def run_clik_reference(
             if accel_mode:
                 secondary = secondary - params.yaw_return_gain * psi * jacobian[5]
             else:
-                secondary = secondary - params.position_return_gain * (jacobian[:3].T @ (p_e - neutral_position))
+                secondary = secondary - params.position_return_gain * (jacobian[:3].T @ (p_e - position_target))
+                secondary = secondary + drift
             elapsed = float(reference.t[k] - reference.t[0])
-            secondary = null_space_ramp_factor(elapsed, params.null_space_ramp) * secondary
-            dq = pinv @ twist[rows] + (identity - pinv @ task_jacobian) @ secondary
+            ramp = null_space_ramp_factor(elapsed, params.null_space_ramp)
+            secondary = ramp * secondary
+            projector = identity - pinv @ task_jacobian
+            dq = pinv @ twist[rows] + projector @ secondary
+            if drifting:
+                sensor_drift = jacobian[:3] @ (projector @ (ramp * drift))  # ṗ_t = J_p (I − J*J) b
+                position_target = position_target + period * sensor_drift
+                offset = position_target - neutral_position
+                outward = float(np.linalg.norm(offset)) >= params.drift_range and float(offset @ sensor_drift) > 0
+                at_limit = np.any(((q + LIMIT_MARGIN > robot.q_max) & (drift > 0))
+                                  | ((q - LIMIT_MARGIN < robot.q_min) & (drift < 0)))
+                if outward or at_limit:
+                    drift = -drift
 
         error_angle = 2.0 * float(np.arcsin(min(1.0, float(np.linalg.norm(e_o)))))
         if not np.all(np.isfinite(dq)):

@@ -52,6 +52,10 @@ class ClikParams:
     yaw_return_gain: float = Field(30.0, ge=0, le=1000)  # k_ψ, 1/s (accel mode, manipulability variant)
     position_return_gain: float = Field(2.0, ge=0, le=1000)  # k_p0, 1/s (gyro mode, manipulability variant)
     null_space_ramp: float = Field(1.0, ge=0, le=60)  # s over which the null-space term fades in (0 = at once)
+    # gyro mode, manipulability variant: the smallest speed the null-space drift gives each pitch joint (rad/s,
+    # 0 = off) and how far the sensor may drift before the drift reverses (m); see pipeline/kinematics/drift.py
+    drift_speed: float = Field(0.0, ge=0, le=0.05)
+    drift_range: float = Field(0.15, gt=0, le=1.0)
     feedforward: Literal["step", "instant"] = "step"  # see task_reference
     backend: Literal["fast", "pinocchio"] = "fast"  # compiled serial-chain step or pinocchio reference
 

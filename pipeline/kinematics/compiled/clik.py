@@ -10,7 +10,8 @@ the two trajectories to ~1e-9 rad and require identical limit events):
 - damped pseudo-inverse J* = Jᵀ(J Jᵀ + k² I)⁻¹ (eq. 3) by a Cholesky factorisation of the m×m Gram matrix;
   for the redundant variant the null-space term (eq. 11) is evaluated as
   J* ẋ + (I − J* J) q̇₀ = q̇₀ + J*(ẋ − J q̇₀) — the same vector without forming the projector;
-- the yaw-free accelerometer task and the gyro-mode position return of the manipulability variant;
+- the yaw-free accelerometer task and the gyro-mode position return of the manipulability variant, with the
+  gyro-mode null-space drift (:mod:`pipeline.kinematics.drift`);
 - :func:`pipeline.kinematics.clik.apply_joint_limits` semantics in the same order (speed → acceleration → position), the
   divergence test (5 cm / 5°) and per-(kind, joint) limit records, rebuilt into ``LimitEvent`` in Python in
   the reference's order.
@@ -35,6 +36,8 @@ from pipeline.kinematics.compiled.chain import (
     world_jacobian_derivative_kernel,
     world_jacobian_kernel,
 )
+from pipeline.kinematics.drift import LIMIT_MARGIN as DRIFT_LIMIT_MARGIN
+from pipeline.kinematics.drift import drift_velocity
 from pipeline.kinematics.robots import Robot
 from pipeline.kinematics.types import (
     ClikParams,
@@ -198,6 +201,8 @@ def _clik_block(
     angular_velocity_ref,
     options,
     gains,
+    drift,
+    position_target,
     state_q,
     state_dq,
     first_step,
@@ -213,7 +218,9 @@ def _clik_block(
     """Controller steps ``start`` … ``stop − 1`` of the CLIK loop (one iteration = one step of the reference).
 
     ``options`` = (variant, gradient, mode, position tracked?); ``gains`` = (T, K_p, K_o, k, k_0, Δq, k_ψ, k_p0,
-    p₀ x, y, z, null-space ramp time). ``state_q``/``state_dq`` carry q and the previous command between blocks,
+    p₀ x, y, z, null-space ramp time, drift range). ``drift`` (the gyro-mode drift velocity b, zeros = off; its sign
+    flips in place) and ``position_target`` (p_t, moved by the drift) carry the drift between blocks, as
+    ``state_q``/``state_dq`` carry q and the previous command,
     ``first_step`` and ``counts`` (3×n, kinds in :data:`LIMIT_KINDS` order) the limit records, ``diverged[0]``
     the first diverged step (−1 if none).
     """
@@ -251,6 +258,12 @@ def _clik_block(
     dq = np.empty(n)
     secondary = np.empty(n)
     correction = np.empty(n)
+    drift_rhs = np.empty(6)
+    drift_correction = np.empty(n)
+    drifting = False
+    for i in range(n):
+        if drift[i] != 0.0:
+            drifting = True
     hits = np.zeros((3, n), dtype=np.int64)
     q = state_q
     dq_previous = state_dq
@@ -319,11 +332,12 @@ def _clik_block(
                     secondary[i] -= yaw_gain * psi * jacobian[5, i]
             else:  # 3-DOF task: attitude rows; −k_p0 J_pᵀ (p − p₀) keeps the position home
                 m = 3
-                d0 = p_e0 - gains[8]
-                d1 = p_e1 - gains[9]
-                d2 = p_e2 - gains[10]
+                d0 = p_e0 - position_target[0]
+                d1 = p_e1 - position_target[1]
+                d2 = p_e2 - position_target[2]
                 for i in range(n):
                     secondary[i] -= return_gain * (jacobian[0, i] * d0 + jacobian[1, i] * d1 + jacobian[2, i] * d2)
+                    secondary[i] += drift[i]
             ramp = null_space_ramp_factor(t[k] - t[0], gains[11])
             for i in range(n):
                 secondary[i] *= ramp
@@ -338,6 +352,36 @@ def _clik_block(
             _damped_solve(task, m, task_rhs, damping, gram, y, correction)
             for i in range(n):
                 dq[i] = secondary[i] + correction[i]
+            if drifting and not accel_mode:  # ṗ_t = J_p (I − J*J) b = J_p (b − J*(J_o b)), b ramped
+                for r in range(m):
+                    value = 0.0
+                    for i in range(n):
+                        value += jacobian[3 + r, i] * drift[i]
+                    drift_rhs[r] = value
+                _damped_solve(task, m, drift_rhs, damping, gram, y, drift_correction)
+                move0, move1, move2 = 0.0, 0.0, 0.0
+                for i in range(n):
+                    projected = ramp * (drift[i] - drift_correction[i])
+                    move0 += jacobian[0, i] * projected
+                    move1 += jacobian[1, i] * projected
+                    move2 += jacobian[2, i] * projected
+                position_target[0] += period * move0
+                position_target[1] += period * move1
+                position_target[2] += period * move2
+                o0 = position_target[0] - gains[8]
+                o1 = position_target[1] - gains[9]
+                o2 = position_target[2] - gains[10]
+                outward = (np.sqrt(o0 * o0 + o1 * o1 + o2 * o2) >= gains[12]
+                           and o0 * move0 + o1 * move1 + o2 * move2 > 0.0)
+                at_limit = False
+                for i in range(n):
+                    if (q[i] + DRIFT_LIMIT_MARGIN > q_max[i] and drift[i] > 0.0) or (
+                        q[i] - DRIFT_LIMIT_MARGIN < q_min[i] and drift[i] < 0.0
+                    ):
+                        at_limit = True
+                if outward or at_limit:
+                    for i in range(n):
+                        drift[i] = -drift[i]
 
         norm_e_o = np.sqrt(e_o[0] * e_o[0] + e_o[1] * e_o[1] + e_o[2] * e_o[2])
         error_angle = 2.0 * np.arcsin(min(1.0, norm_e_o))
@@ -434,9 +478,11 @@ def run_clik_fast(
             params.position_return_gain,
             *neutral_position,
             params.null_space_ramp,
+            params.drift_range,
         ],
         dtype=np.float64,
     )
+    drift = np.zeros(nv)
     a_max = robot.a_max if acceleration_limits is None else np.asarray(acceleration_limits, dtype=np.float64)
     if a_max.shape != (nv,):
         raise RobotError(f"acceleration_limits: expected {nv} values (+inf = not held), got shape {a_max.shape}")
@@ -450,6 +496,9 @@ def run_clik_fast(
     if state_q.shape != (nv,):
         raise RobotError(f"q_start: expected {nv} joint angles, got shape {state_q.shape}")
     state_dq = np.zeros(nv)
+    if redundant and not accel_mode:
+        drift = drift_velocity(robot, state_q, params.drift_speed)
+    position_target = np.array(neutral_position, dtype=np.float64)
     first_step = np.full((3, nv), -1, dtype=np.int64)
     counts = np.zeros((3, nv), dtype=np.int64)
     diverged = np.full(1, -1, dtype=np.int64)
@@ -472,6 +521,8 @@ def run_clik_fast(
             *inputs,
             options,
             gains,
+            drift,
+            position_target,
             state_q,
             state_dq,
             first_step,

@@ -1,0 +1,79 @@
+"""Gyro-mode null-space drift: spend the free sensor position so that the pitch joints never reverse.
+
+In gyro mode the CLIK tracks the attitude only (3-DOF task); the sensor position is the redundant part
+(DESIGN.md, "the sensor position does not matter to a gyro"). On a real arm a joint whose commanded speed
+crosses zero or creeps below ~1 mrad/s meets static friction: it sticks, then slips (issue 18: SMART SiX
+traction gyro, joint 5 in an ~8 Hz stick–slip cycle; a twin without friction reproduces wy to 0.7 %, with
+friction 4–39 %). The drift adds a constant joint velocity b to the null-space objective q̇₀ of eq. (13),
+
+    q̇ = J*(ω_d + K_o e_o) + (I − J*J) (k_0 ∇w − k_p0 J_pᵀ(p − p_t) + b),   ṗ_t = J_p (I − J*J) b,
+
+so every pitch joint keeps one sign of speed while the attitude task is untouched (b acts in the null space
+only). The position-return target p_t follows the sensor's drift, so the return term k_p0 does not cancel b; it
+still holds the other null-space directions. When p_t has moved ``drift_range`` from the neutral position, or a
+drifting joint comes within :data:`LIMIT_MARGIN` of a position limit, b changes sign: one slow reversal per
+``drift_range`` of travel instead of one per vibration cycle.
+
+The drift direction: the pitch joints are the largest group of joints whose axes are parallel at the start pose
+(SMART SiX 2, 3, 5; UR10 2, 3, 4). Rotations about parallel axes add, so a joint velocity with Σ σ_i c_i = 0
+over the group (σ_i = ±1 the axis direction against the group's first) leaves the attitude unchanged. The
+pattern is c = (+1, −2, +1) for three joints (alternating signs, the middle joint taking the remainder), scaled
+so the smallest |b_i| is ``drift_speed``. Its overall sign follows the manipulability gradient at the start
+pose, the way the null space already moves in the first seconds, so the start's climb and the drift do not
+meet in a reversal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from pipeline.kinematics.manipulability import manipulability_gradient_analytic
+from pipeline.kinematics.robots import Robot
+
+LIMIT_MARGIN = 0.05  # rad: a drifting joint this close to a position limit reverses the drift
+_PARALLEL = 1e-6  # |z_i × z_j| below this: parallel axes
+
+
+def parallel_axis_group(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The largest group of parallel joint axes (rows of ``axes``, unit vectors in A): joint indices and the
+    direction signs σ_i (±1 against the group's first axis). An empty group if no two axes are parallel."""
+    best: list[int] = []
+    for first in range(axes.shape[0]):
+        group = [j for j in range(axes.shape[0]) if np.linalg.norm(np.cross(axes[first], axes[j])) < _PARALLEL]
+        if len(group) > len(best):
+            best = group
+    if len(best) < 2:
+        return np.zeros(0, dtype=int), np.zeros(0)
+    joints = np.array(best, dtype=int)
+    return joints, np.sign(axes[joints] @ axes[joints[0]])
+
+
+def drift_pattern(count: int) -> np.ndarray:
+    """Coefficients c (Σ c = 0, min |c| = 1) over ``count`` ≥ 2 parallel joints: alternating signs, the first
+    negative one taking the remainder (3 joints: +1, −2, +1; 2: +1, −1; 4: +1, −1, +1, −1)."""
+    c = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(count)])
+    c[1] -= c.sum()
+    return c
+
+
+def drift_velocity(robot: Robot, q_start: np.ndarray, speed: float) -> np.ndarray:
+    """The joint velocity b of the drift (rad/s, one per joint; zeros when ``speed`` is 0 or the arm has no two
+    parallel axes at ``q_start``). The attitude rate it causes is zero: Σ_i b_i z_i = 0 over the group."""
+    b = np.zeros(robot.model.nv)
+    if speed <= 0.0:
+        return b
+    model = robot.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q_start)
+    pin.updateFramePlacement(model, data, robot.sensor_frame_id)
+    jacobian = pin.getFrameJacobian(model, data, robot.sensor_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    axes = jacobian[3:].T
+    joints, signs = parallel_axis_group(axes)
+    if joints.size == 0:
+        return b
+    b[joints] = speed * signs * drift_pattern(joints.size)
+    _, gradient = manipulability_gradient_analytic(model, data, np.asarray(q_start, dtype=float))
+    if float(gradient @ b) < 0.0:
+        b = -b
+    return b
