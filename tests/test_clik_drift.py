@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from pipeline.errors import ParameterError
 from pipeline.kinematics.clik import ClikParams, TaskReference, run_clik, run_clik_reference
 from pipeline.kinematics.compiled.clik import run_clik_fast
-from pipeline.kinematics.drift import drift_pattern, drift_velocity
+from pipeline.kinematics.drift import REVERSAL_TIME, drift_pattern, drift_velocity
 from pipeline.kinematics.robots import load_robot
 from pipeline.paramtypes import validate
 
@@ -133,7 +133,11 @@ def test_the_drift_reverses_when_the_sensor_has_drifted_its_range():
     offset = np.linalg.norm([pose.translation - neutral.translation for pose in poses], axis=1)
     assert offset.max() > 0.9 * params.drift_range
     assert offset.max() < 1.1 * params.drift_range
-    assert _sign_changes(np.diff(result.q[:, 2]) / PERIOD) >= 1
+    speed = np.diff(result.q[:, 2]) / PERIOD
+    assert _sign_changes(speed) >= 1
+    # the reversal is a ramp: joint 3 (b₃ = 2·5 mrad/s) from +b₃ to −b₃ over REVERSAL_TIME, 0.01 rad/s², not a step
+    acceleration = np.diff(speed)[1000:] / PERIOD  # after the null-space ramp
+    assert np.abs(acceleration).max() < 2 * 2 * 0.010 / REVERSAL_TIME
     attitude = np.array([pose.rotation for pose in poses])
     turned = _rotation_vectors(attitude, np.repeat(neutral.rotation[None], steps, axis=0))
     assert np.linalg.norm(turned, axis=1).max() < 1e-6

@@ -34,7 +34,7 @@ import pinocchio as pin
 from scipy.spatial.transform import Rotation, Slerp
 
 from pipeline.errors import ParameterError
-from pipeline.kinematics.drift import LIMIT_MARGIN, drift_velocity
+from pipeline.kinematics.drift import LIMIT_MARGIN, REVERSAL_TIME, drift_velocity
 from pipeline.kinematics.manipulability import manipulability_gradient_analytic, manipulability_gradient_numeric
 from pipeline.kinematics.robots import Robot
 from pipeline.kinematics.types import (
@@ -281,6 +281,7 @@ def run_clik_reference(
     drift = drift_velocity(robot, q, params.drift_speed) if redundant and not accel_mode else np.zeros(nv)
     drifting = bool(np.any(drift))
     position_target = np.array(neutral_position, dtype=float)  # p_t: the neutral position, moved by the drift
+    drift_heading, drift_factor = 1.0, 1.0  # the drift's direction (±1) and the factor that ramps towards it
     q_out = np.empty((steps, nv))
     dq_out = np.empty((steps, nv))
     position_error = np.empty((steps, 3))
@@ -326,21 +327,27 @@ def run_clik_reference(
                 secondary = secondary - params.yaw_return_gain * psi * jacobian[5]
             else:
                 secondary = secondary - params.position_return_gain * (jacobian[:3].T @ (p_e - position_target))
-                secondary = secondary + drift
+                secondary = secondary + drift_factor * drift
             elapsed = float(reference.t[k] - reference.t[0])
             ramp = null_space_ramp_factor(elapsed, params.null_space_ramp)
             secondary = ramp * secondary
             projector = identity - pinv @ task_jacobian
             dq = pinv @ twist[rows] + projector @ secondary
             if drifting:
-                sensor_drift = jacobian[:3] @ (projector @ (ramp * drift))  # ṗ_t = J_p (I − J*J) b
-                position_target = position_target + period * sensor_drift
+                sensor_drift = jacobian[:3] @ (projector @ drift)  # J_p (I − J*J) b
+                position_target = position_target + period * ramp * drift_factor * sensor_drift  # ṗ_t
                 offset = position_target - neutral_position
-                outward = float(np.linalg.norm(offset)) >= params.drift_range and float(offset @ sensor_drift) > 0
-                at_limit = np.any(((q + LIMIT_MARGIN > robot.q_max) & (drift > 0))
-                                  | ((q - LIMIT_MARGIN < robot.q_min) & (drift < 0)))
+                heading = drift_heading * drift
+                # turn so that the ramp ends at the range: a reversal still travels |ṗ_t|·REVERSAL_TIME/4 outward
+                stopping = float(np.linalg.norm(sensor_drift)) * REVERSAL_TIME / 4.0
+                outward = (float(np.linalg.norm(offset)) + stopping >= params.drift_range
+                           and drift_heading * float(offset @ sensor_drift) > 0)
+                at_limit = np.any(((q + LIMIT_MARGIN > robot.q_max) & (heading > 0))
+                                  | ((q - LIMIT_MARGIN < robot.q_min) & (heading < 0)))
                 if outward or at_limit:
-                    drift = -drift
+                    drift_heading = -drift_heading
+                ramp_step = 2.0 * period / REVERSAL_TIME
+                drift_factor = min(drift_factor + ramp_step, max(drift_factor - ramp_step, drift_heading))
 
         error_angle = 2.0 * float(np.arcsin(min(1.0, float(np.linalg.norm(e_o)))))
         if not np.all(np.isfinite(dq)):

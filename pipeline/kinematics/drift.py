@@ -11,8 +11,10 @@ friction 4–39 %). The drift adds a constant joint velocity b to the null-space
 so every pitch joint keeps one sign of speed while the attitude task is untouched (b acts in the null space
 only). The position-return target p_t follows the sensor's drift, so the return term k_p0 does not cancel b; it
 still holds the other null-space directions. When p_t has moved ``drift_range`` from the neutral position, or a
-drifting joint comes within :data:`LIMIT_MARGIN` of a position limit, b changes sign: one slow reversal per
-``drift_range`` of travel instead of one per vibration cycle.
+drifting joint comes within :data:`LIMIT_MARGIN` of a position limit, b changes sign (early by the ramp's own
+travel, |ṗ_t|·REVERSAL_TIME/4, so that the sensor turns at the range), ramped linearly over
+:data:`REVERSAL_TIME` (a step from +b to −b in one 2-ms cycle hit the UR10's acceleration limits): one slow
+reversal per ``drift_range`` of travel instead of one per vibration cycle.
 
 The drift direction: the pitch joints are the largest group of joints whose axes are parallel at the start pose
 (SMART SiX 2, 3, 5; UR10 2, 3, 4). Rotations about parallel axes add, so a joint velocity with Σ σ_i c_i = 0
@@ -32,6 +34,7 @@ from pipeline.kinematics.manipulability import manipulability_gradient_analytic
 from pipeline.kinematics.robots import Robot
 
 LIMIT_MARGIN = 0.05  # rad: a drifting joint this close to a position limit reverses the drift
+REVERSAL_TIME = 2.0  # s: a reversal ramps b from +b to −b over this time (a step would hit acceleration limits)
 _PARALLEL = 1e-6  # |z_i × z_j| below this: parallel axes
 
 

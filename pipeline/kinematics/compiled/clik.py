@@ -37,6 +37,7 @@ from pipeline.kinematics.compiled.chain import (
     world_jacobian_kernel,
 )
 from pipeline.kinematics.drift import LIMIT_MARGIN as DRIFT_LIMIT_MARGIN
+from pipeline.kinematics.drift import REVERSAL_TIME as DRIFT_REVERSAL_TIME
 from pipeline.kinematics.drift import drift_velocity
 from pipeline.kinematics.robots import Robot
 from pipeline.kinematics.types import (
@@ -202,6 +203,7 @@ def _clik_block(
     options,
     gains,
     drift,
+    drift_state,
     position_target,
     state_q,
     state_dq,
@@ -218,8 +220,9 @@ def _clik_block(
     """Controller steps ``start`` … ``stop − 1`` of the CLIK loop (one iteration = one step of the reference).
 
     ``options`` = (variant, gradient, mode, position tracked?); ``gains`` = (T, K_p, K_o, k, k_0, Δq, k_ψ, k_p0,
-    p₀ x, y, z, null-space ramp time, drift range). ``drift`` (the gyro-mode drift velocity b, zeros = off; its sign
-    flips in place) and ``position_target`` (p_t, moved by the drift) carry the drift between blocks, as
+    p₀ x, y, z, null-space ramp time, drift range). ``drift`` (the gyro-mode drift velocity b, zeros = off),
+    ``drift_state`` (its heading ±1 and the factor ramping towards it) and ``position_target`` (p_t, moved by the
+    drift) carry the drift between blocks, as
     ``state_q``/``state_dq`` carry q and the previous command,
     ``first_step`` and ``counts`` (3×n, kinds in :data:`LIMIT_KINDS` order) the limit records, ``diverged[0]``
     the first diverged step (−1 if none).
@@ -337,7 +340,7 @@ def _clik_block(
                 d2 = p_e2 - position_target[2]
                 for i in range(n):
                     secondary[i] -= return_gain * (jacobian[0, i] * d0 + jacobian[1, i] * d1 + jacobian[2, i] * d2)
-                    secondary[i] += drift[i]
+                    secondary[i] += drift_state[1] * drift[i]
             ramp = null_space_ramp_factor(t[k] - t[0], gains[11])
             for i in range(n):
                 secondary[i] *= ramp
@@ -361,27 +364,31 @@ def _clik_block(
                 _damped_solve(task, m, drift_rhs, damping, gram, y, drift_correction)
                 move0, move1, move2 = 0.0, 0.0, 0.0
                 for i in range(n):
-                    projected = ramp * (drift[i] - drift_correction[i])
+                    projected = drift[i] - drift_correction[i]
                     move0 += jacobian[0, i] * projected
                     move1 += jacobian[1, i] * projected
                     move2 += jacobian[2, i] * projected
-                position_target[0] += period * move0
-                position_target[1] += period * move1
-                position_target[2] += period * move2
+                heading, factor = drift_state[0], drift_state[1]
+                position_target[0] += period * ramp * factor * move0
+                position_target[1] += period * ramp * factor * move1
+                position_target[2] += period * ramp * factor * move2
                 o0 = position_target[0] - gains[8]
                 o1 = position_target[1] - gains[9]
                 o2 = position_target[2] - gains[10]
-                outward = (np.sqrt(o0 * o0 + o1 * o1 + o2 * o2) >= gains[12]
-                           and o0 * move0 + o1 * move1 + o2 * move2 > 0.0)
+                stopping = np.sqrt(move0 * move0 + move1 * move1 + move2 * move2) * DRIFT_REVERSAL_TIME / 4.0
+                outward = (np.sqrt(o0 * o0 + o1 * o1 + o2 * o2) + stopping >= gains[12]
+                           and heading * (o0 * move0 + o1 * move1 + o2 * move2) > 0.0)
                 at_limit = False
                 for i in range(n):
-                    if (q[i] + DRIFT_LIMIT_MARGIN > q_max[i] and drift[i] > 0.0) or (
-                        q[i] - DRIFT_LIMIT_MARGIN < q_min[i] and drift[i] < 0.0
+                    if (q[i] + DRIFT_LIMIT_MARGIN > q_max[i] and heading * drift[i] > 0.0) or (
+                        q[i] - DRIFT_LIMIT_MARGIN < q_min[i] and heading * drift[i] < 0.0
                     ):
                         at_limit = True
                 if outward or at_limit:
-                    for i in range(n):
-                        drift[i] = -drift[i]
+                    heading = -heading
+                ramp_step = 2.0 * period / DRIFT_REVERSAL_TIME
+                drift_state[0] = heading
+                drift_state[1] = min(factor + ramp_step, max(factor - ramp_step, heading))
 
         norm_e_o = np.sqrt(e_o[0] * e_o[0] + e_o[1] * e_o[1] + e_o[2] * e_o[2])
         error_angle = 2.0 * np.arcsin(min(1.0, norm_e_o))
@@ -499,6 +506,7 @@ def run_clik_fast(
     if redundant and not accel_mode:
         drift = drift_velocity(robot, state_q, params.drift_speed)
     position_target = np.array(neutral_position, dtype=np.float64)
+    drift_state = np.ones(2)  # heading, factor
     first_step = np.full((3, nv), -1, dtype=np.int64)
     counts = np.zeros((3, nv), dtype=np.int64)
     diverged = np.full(1, -1, dtype=np.int64)
@@ -522,6 +530,7 @@ def run_clik_fast(
             options,
             gains,
             drift,
+            drift_state,
             position_target,
             state_q,
             state_dq,
