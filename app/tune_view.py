@@ -204,6 +204,7 @@ class TuneView:
             ("clik", "null_space_gain"): manipulability,
             ("clik", "yaw_return_gain"): manipulability and accel,
             ("clik", "position_return_gain"): manipulability and not accel,
+            ("clik", "drift_speed"): manipulability and not accel,
         }
         for binding in self.bindings:
             if binding.path in visible:

@@ -68,9 +68,11 @@ def identified_rig(robot: str, variant: str, folder: Path) -> Path:
 
 def loop_case(folder: Path, robot: str, scenario: str, mode: str, variant: str, iterations: int,
               friction_scale: float = 1.0, rig: Path | None = None, duration: float = 60.0,
-              gain: float = 1.0, linear_step: bool = False, drift_speed: float | None = None) -> list[dict]:
+              gain: float = 1.0, linear_step: bool = False, drift_speed: float | None = None,
+              drift_groups: str | None = None) -> list[dict]:
     params = folder / "params.json"
-    clik = {} if drift_speed is None else {"clik": {"drift_speed": drift_speed}}
+    drift = {"drift_speed": drift_speed, "drift_groups": drift_groups}
+    clik = {"clik": {k: v for k, v in drift.items() if v is not None}}
     params.write_text(json.dumps({"scenario": {"duration": duration}, **clik}))
     current = folder / "it0"
     args = ["run", "--scenario", scenario, "--robot", robot, "--mode", mode, "--params", str(params),
@@ -142,6 +144,8 @@ def main() -> None:
     parser.add_argument("--linear-step", action="store_true", help="the linear update alone (iterate --linear-step)")
     parser.add_argument("--drift-speed", type=float, default=None,
                         help="gyro-mode null-space drift of the pitch joints, rad/s (clik.drift_speed; 0 = off)")
+    parser.add_argument("--drift-groups", choices=("pitch", "parallel"), default=None,
+                        help="which parallel-axis groups drift (clik.drift_groups)")
     parser.add_argument("--only", nargs="+", choices=("accel", "gyro", "robust"), default=("accel", "gyro", "robust"),
                         help="which tables to run")
     args = parser.parse_args()
@@ -167,7 +171,8 @@ def main() -> None:
             twin_variant, _, without = variant.partition(", ")
             results[name] = loop_case(folder, robot, scenario, mode, twin_variant, args.iterations,
                                       friction_scale=0.0 if without else 1.0, gain=args.gain,
-                                      linear_step=args.linear_step, drift_speed=args.drift_speed)
+                                      linear_step=args.linear_step, drift_speed=args.drift_speed,
+                                      drift_groups=args.drift_groups)
             print(table(name, {name: results[name]}), flush=True)
         for robot in (("smart_six", "ur10") if "robust" in args.only else ()):
             rig = identified_rig(robot, "harder", root / f"identify-{robot}")

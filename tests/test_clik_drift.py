@@ -21,6 +21,7 @@ from pipeline.paramtypes import validate
 PERIOD = 0.002
 # the joints about the horizontal axis at the neutral pose, read off the URDFs by hand (0-based)
 PITCH_JOINTS = {"smart_six": [1, 2, 4], "ur10": [1, 2, 3]}
+VERTICAL_JOINTS = [0, 5]  # joints 1 and 6: both vertical at the neutral pose of either arm
 
 
 def _rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -58,16 +59,18 @@ def test_the_drift_pattern_sums_to_zero_with_its_smallest_coefficient_one():
     np.testing.assert_array_equal(drift_pattern(4), [1.0, -1.0, 1.0, -1.0])
 
 
+@pytest.mark.parametrize("groups", ["pitch", "parallel"])
 @pytest.mark.parametrize("name", ["smart_six", "ur10"])
-def test_the_drift_velocity_turns_no_attitude_and_moves_the_sensor(name):
+def test_the_drift_velocity_turns_no_attitude_and_moves_the_sensor(name, groups):
     """Finite differences of pinocchio FK along b: the attitude does not turn (Σ b_i z_i = 0), the position moves,
-    and exactly the pitch joints move, each at least at the drift speed."""
+    and exactly the pitch joints (with "parallel" also joints 1 and 6) move, each at least at the drift speed."""
     robot = load_robot(name)
     speed = 0.003
     q = np.asarray(robot.neutral_q, dtype=float)
-    b = drift_velocity(robot, q, speed)
-    assert sorted(np.flatnonzero(b)) == PITCH_JOINTS[name]
-    assert np.abs(b[PITCH_JOINTS[name]]).min() == pytest.approx(speed, rel=1e-12)
+    b = drift_velocity(robot, q, speed, groups)
+    moving = sorted(PITCH_JOINTS[name] + (VERTICAL_JOINTS if groups == "parallel" else []))
+    assert sorted(np.flatnonzero(b)) == moving
+    assert np.abs(b[moving]).min() == pytest.approx(speed, rel=1e-12)
     h = 1e-3  # s of drift
     after, before = robot.sensor_placement(q + h * b), robot.sensor_placement(q - h * b)
     attitude_rate = _rotation_angle(after.rotation, before.rotation) / (2 * h)
@@ -82,7 +85,9 @@ def test_the_drift_velocity_turns_no_attitude_and_moves_the_sensor(name):
         jacobian = pin.getJointJacobian(robot.model, data, robot.model.njoints - 1, pin.WORLD)
         return np.sqrt(np.linalg.det(jacobian @ jacobian.T))
 
-    assert manipulability(q + h * b) > manipulability(q - h * b)
+    pitch = np.zeros(6)
+    pitch[PITCH_JOINTS[name]] = b[PITCH_JOINTS[name]]
+    assert manipulability(q + h * pitch) > manipulability(q - h * pitch)
     np.testing.assert_array_equal(drift_velocity(robot, q, 0.0), np.zeros(6))
 
 
@@ -161,3 +166,14 @@ def test_bad_drift_settings_name_the_field(data, field):
         validate(ClikParams, data, "clik")
     assert str(info.value).startswith(field)
     assert "\n" not in str(info.value)
+
+
+def test_accel_mode_is_untouched_by_the_drift_setting():
+    """The drift spends gyro mode's free position; accel mode tracks the position, so its joints are the same bit
+    for bit with any drift_speed."""
+    robot = load_robot("smart_six")
+    gyro = _pitch_wobble(robot, seconds=1.0, rate_amplitude=0.004)
+    reference = dataclasses.replace(gyro, mode="accel")
+    plain = run_clik(robot, reference, ClikParams())
+    drifting = run_clik(robot, reference, ClikParams(drift_speed=0.005))
+    np.testing.assert_array_equal(drifting.q, plain.q)

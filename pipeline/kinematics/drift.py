@@ -27,6 +27,8 @@ meet in a reversal.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import pinocchio as pin
 
@@ -38,18 +40,18 @@ REVERSAL_TIME = 2.0  # s: a reversal ramps b from +b to −b over this time (a s
 _PARALLEL = 1e-6  # |z_i × z_j| below this: parallel axes
 
 
-def parallel_axis_group(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The largest group of parallel joint axes (rows of ``axes``, unit vectors in A): joint indices and the
-    direction signs σ_i (±1 against the group's first axis). An empty group if no two axes are parallel."""
-    best: list[int] = []
+def parallel_axis_groups(axes: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The groups of ≥ 2 parallel joint axes (rows of ``axes``, unit vectors in A), largest first: joint indices
+    and the direction signs σ_i (±1 against the group's first axis)."""
+    groups: list[list[int]] = []
     for first in range(axes.shape[0]):
-        group = [j for j in range(axes.shape[0]) if np.linalg.norm(np.cross(axes[first], axes[j])) < _PARALLEL]
-        if len(group) > len(best):
-            best = group
-    if len(best) < 2:
-        return np.zeros(0, dtype=int), np.zeros(0)
-    joints = np.array(best, dtype=int)
-    return joints, np.sign(axes[joints] @ axes[joints[0]])
+        if any(first in group for group in groups):
+            continue
+        group = [j for j in range(first, axes.shape[0]) if np.linalg.norm(np.cross(axes[first], axes[j])) < _PARALLEL]
+        if len(group) >= 2:
+            groups.append(group)
+    groups.sort(key=len, reverse=True)
+    return [(np.array(g, dtype=int), np.sign(axes[g] @ axes[g[0]])) for g in groups]
 
 
 def drift_pattern(count: int) -> np.ndarray:
@@ -60,9 +62,13 @@ def drift_pattern(count: int) -> np.ndarray:
     return c
 
 
-def drift_velocity(robot: Robot, q_start: np.ndarray, speed: float) -> np.ndarray:
+def drift_velocity(robot: Robot, q_start: np.ndarray, speed: float,
+                   groups: Literal["pitch", "parallel"] = "pitch") -> np.ndarray:
     """The joint velocity b of the drift (rad/s, one per joint; zeros when ``speed`` is 0 or the arm has no two
-    parallel axes at ``q_start``). The attitude rate it causes is zero: Σ_i b_i z_i = 0 over the group."""
+    parallel axes at ``q_start``). The attitude rate it causes is zero: Σ_i b_i z_i = 0 over each group.
+    ``groups``: "pitch" — the largest group only (the pitch joints); "parallel" — every group of parallel axes
+    (also joints 1 and 6, both vertical at the neutral pose of SMART SiX and UR10: the base turns and the flange
+    turns back)."""
     b = np.zeros(robot.model.nv)
     if speed <= 0.0:
         return b
@@ -71,12 +77,10 @@ def drift_velocity(robot: Robot, q_start: np.ndarray, speed: float) -> np.ndarra
     pin.computeJointJacobians(model, data, q_start)
     pin.updateFramePlacement(model, data, robot.sensor_frame_id)
     jacobian = pin.getFrameJacobian(model, data, robot.sensor_frame_id, pin.LOCAL_WORLD_ALIGNED)
-    axes = jacobian[3:].T
-    joints, signs = parallel_axis_group(axes)
-    if joints.size == 0:
-        return b
-    b[joints] = speed * signs * drift_pattern(joints.size)
+    found = parallel_axis_groups(jacobian[3:].T)
     _, gradient = manipulability_gradient_analytic(model, data, np.asarray(q_start, dtype=float))
-    if float(gradient @ b) < 0.0:
-        b = -b
+    for joints, signs in found[:1] if groups == "pitch" else found:
+        part = np.zeros_like(b)
+        part[joints] = speed * signs * drift_pattern(joints.size)
+        b += -part if float(gradient @ part) < 0.0 else part
     return b

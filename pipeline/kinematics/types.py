@@ -56,6 +56,7 @@ class ClikParams:
     # 0 = off) and how far the sensor may drift before the drift reverses (m); see pipeline/kinematics/drift.py
     drift_speed: float = Field(0.0, ge=0, le=0.05)
     drift_range: float = Field(0.15, gt=0, le=1.0)
+    drift_groups: Literal["pitch", "parallel"] = "pitch"  # which parallel-axis groups drift (drift.py)
     feedforward: Literal["step", "instant"] = "step"  # see task_reference
     backend: Literal["fast", "pinocchio"] = "fast"  # compiled serial-chain step or pinocchio reference
 
