@@ -99,7 +99,7 @@ def test_the_drift_keeps_the_attitude_while_the_pitch_joints_keep_their_sign(nam
     (finite differences of q)."""
     robot = load_robot(name)
     reference = _pitch_wobble(robot, seconds=6.0, rate_amplitude=0.004)
-    without = ClikParams(variant="manipulability", null_space_gain=0.0)  # the gradient's climb would hide the wobble
+    without = ClikParams(variant="manipulability", null_space_gain=0.0, drift_speed=0.0)  # no climb to hide it
     with_drift = dataclasses.replace(without, drift_speed=0.003)
     pitch = PITCH_JOINTS[name]
     worst = {}
@@ -174,6 +174,6 @@ def test_accel_mode_is_untouched_by_the_drift_setting():
     robot = load_robot("smart_six")
     gyro = _pitch_wobble(robot, seconds=1.0, rate_amplitude=0.004)
     reference = dataclasses.replace(gyro, mode="accel")
-    plain = run_clik(robot, reference, ClikParams())
+    plain = run_clik(robot, reference, ClikParams(drift_speed=0.0))
     drifting = run_clik(robot, reference, ClikParams(drift_speed=0.005))
     np.testing.assert_array_equal(drifting.q, plain.q)

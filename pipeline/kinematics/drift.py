@@ -17,12 +17,18 @@ travel, |ṗ_t|·REVERSAL_TIME/4, so that the sensor turns at the range), ramped
 reversal per ``drift_range`` of travel instead of one per vibration cycle.
 
 The drift direction: the pitch joints are the largest group of joints whose axes are parallel at the start pose
-(SMART SiX 2, 3, 5; UR10 2, 3, 4). Rotations about parallel axes add, so a joint velocity with Σ σ_i c_i = 0
-over the group (σ_i = ±1 the axis direction against the group's first) leaves the attitude unchanged. The
-pattern is c = (+1, −2, +1) for three joints (alternating signs, the middle joint taking the remainder), scaled
-so the smallest |b_i| is ``drift_speed``. Its overall sign follows the manipulability gradient at the start
-pose, the way the null space already moves in the first seconds, so the start's climb and the drift do not
-meet in a reversal.
+(SMART SiX 2, 3, 5; UR10 2, 3, 4); ``drift_groups="parallel"`` (the default) drifts every such group, also
+joints 1 and 6 (vertical at the neutral pose of both arms: the base turns, the flange turns back). Rotations
+about parallel axes add, so a joint velocity with Σ σ_i c_i = 0 over the group (σ_i = ±1 the axis direction
+against the group's first) leaves the attitude unchanged. The pattern is c = (+1, −2, +1) for three joints
+(alternating signs, the middle joint taking the remainder), (+1, −1) for two, scaled so the smallest |b_i| is
+``drift_speed``. Each group's sign follows the manipulability gradient at the start pose, the way the null space
+already moves in the first seconds, so the start's climb and the drift do not meet in a reversal.
+
+Measured (issue 18; ``bench/rig_loop.py --only gyro``, 60 s, harder twin, wy after five updates on the twin's own
+gyro): without the drift SMART SiX braking 2.98 %, traction 38.8 %, UR10 braking 4.03 %, traction 14.2 %; with
+5 mrad/s on every group 1.81, 0.89, 2.98, 1.21 %, and wx, wz lower in every case too. The pitch joints alone left
+wz of UR10 traction worse (2.95 against 1.91 %).
 """
 
 from __future__ import annotations

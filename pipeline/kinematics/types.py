@@ -52,11 +52,13 @@ class ClikParams:
     yaw_return_gain: float = Field(30.0, ge=0, le=1000)  # k_ψ, 1/s (accel mode, manipulability variant)
     position_return_gain: float = Field(2.0, ge=0, le=1000)  # k_p0, 1/s (gyro mode, manipulability variant)
     null_space_ramp: float = Field(1.0, ge=0, le=60)  # s over which the null-space term fades in (0 = at once)
-    # gyro mode, manipulability variant: the smallest speed the null-space drift gives each pitch joint (rad/s,
-    # 0 = off) and how far the sensor may drift before the drift reverses (m); see pipeline/kinematics/drift.py
-    drift_speed: float = Field(0.0, ge=0, le=0.05)
+    # gyro mode, manipulability variant: the smallest speed the null-space drift gives each drifting joint (rad/s,
+    # 0 = off) and how far the sensor may drift before the drift reverses (m); see pipeline/kinematics/drift.py.
+    # 5 mrad/s on every parallel-axis group: the only setting measured that lowered wx, wy and wz of all four
+    # 60-s gyro cases on the harder twin (bench/rig_loop.py --only gyro; README "The rig loop", issue 18)
+    drift_speed: float = Field(0.005, ge=0, le=0.05)
     drift_range: float = Field(0.15, gt=0, le=1.0)
-    drift_groups: Literal["pitch", "parallel"] = "pitch"  # which parallel-axis groups drift (drift.py)
+    drift_groups: Literal["pitch", "parallel"] = "parallel"  # which parallel-axis groups drift (drift.py)
     feedforward: Literal["step", "instant"] = "step"  # see task_reference
     backend: Literal["fast", "pinocchio"] = "fast"  # compiled serial-chain step or pinocchio reference
 
