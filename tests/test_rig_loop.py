@@ -380,17 +380,19 @@ def _write_log(path: Path, t: np.ndarray, q: np.ndarray, names: tuple[str, ...])
 
 
 def _loop(folder: Path, robot: str, scenario: str, mode: str, duration: float, iterations: int,
-          friction: bool = True, linear_step: bool = False) -> dict:
+          friction: bool = True, linear_step: bool = False, drift_speed: float | None = None) -> dict:
     """Run, then ``iterations`` times: play on the twin (``friction`` False: the same twin without friction),
     write the joint log, iterate (``linear_step``: the linear update alone, ``iterate(friction=None)``); finally
-    play the last command once more. Returns the reports, the twin logs, the played commands and the folders."""
+    play the last command once more. Returns the reports, the twin logs, the played commands and the folders.
+    ``drift_speed``: the run's ``clik.drift_speed`` (None: the default, the gyro-mode null-space drift)."""
     from app.cli import main
     from pipeline.programs.rundir import load_run
     from pipeline.rig.learning.iterate import iterate
     from pipeline.rig.twin import play, twin_params
 
     params = folder / "params.json"
-    params.write_text(json.dumps({"scenario": {"duration": duration}}))
+    clik = {} if drift_speed is None else {"clik": {"drift_speed": drift_speed}}
+    params.write_text(json.dumps({"scenario": {"duration": duration}, **clik}))
     run_dir = folder / "it0"
     assert main(["run", "--scenario", scenario, "--robot", robot, "--mode", mode, "--params", str(params),
                  "--out", str(run_dir), "--quiet"]) == 0
@@ -418,7 +420,8 @@ CASES = {  # (robot, scenario, mode, duration s, iterations[, friction]): one fu
     "ur10-braking-accel": ("ur10", "braking", "accel", 60.0, 2),
     "smart_six-braking-accel": ("smart_six", "braking", "accel", 60.0, 2),
     "smart_six-braking-gyro": ("smart_six", "braking", "gyro", 12.0, 3),
-    "smart_six-braking-gyro-linear": ("smart_six", "braking", "gyro", 12.0, 2, True, True),
+    # the cause, measured without the null-space drift (the drift takes the reversals of the pitch joints away)
+    "smart_six-braking-gyro-linear": ("smart_six", "braking", "gyro", 12.0, 2, True, True, 0.0),
     "smart_six-braking-gyro-no-friction": ("smart_six", "braking", "gyro", 12.0, 2, False),
 }
 _LOOPS: dict[str, dict] = {}
@@ -462,8 +465,9 @@ def test_the_loop_in_gyro_mode_on_the_harder_twin_meets_two_percent(loops) -> No
     """Gyro mode with friction (SMART SiX braking, 12 s, harder twin, the friction-aware step): after three
     updates wx/wy/wz ≤ 2 % on the play of the last command — judged twice: on the FK of the measured joints
     (meas_*, what the verdict uses) and on the twin's own gyro (its true joints and speeds, not through the
-    encoder or the loop's kinematics: the independent oracle); wy falls at every play (measured 9.74 → 2.72 →
-    2.48 → 1.80 %; the linear step, ``--linear-step``, gives 2.41 % after three updates on the same case)."""
+    encoder or the loop's kinematics: the independent oracle); wy falls at every play (measured before the
+    gyro-mode null-space drift, ``clik.drift_speed`` 0: 9.74 → 2.72 → 2.48 → 1.80 %; the linear step,
+    ``--linear-step``, gave 2.41 % after three updates on the same case). The run takes the default drift."""
     from pipeline.evaluation.metrics import MetricsParams, signal_metrics
     from pipeline.programs.rundir import load_run
 
@@ -536,12 +540,12 @@ def test_without_friction_the_gyro_loop_meets_two_percent_and_the_arm_answers_as
 
 
 def test_with_friction_the_error_moves_with_the_command_so_wy_stalls(loops) -> None:
-    """The cause, half two (harder twin, friction 5 % Coulomb / 8 % static, 12-s braking, the linear step
-    ``iterate --linear-step``): after a learning update the joint error changes by something else than the linear
-    model predicts — the mismatch is at least half of the predicted change on every joint (measured 60–97 %; wy
-    3.0 % where 1.05 % was predicted) — because friction at the ~100 velocity reversals per joint and minute, and
-    the stick–slip of the nearly still joints, depend on the command itself. The model predicted wy ≤ 2 % for the
-    next play; the twin gave more than twice that."""
+    """The cause, half two (harder twin, friction 5 % Coulomb / 8 % static, 12-s braking, the linear step ``iterate
+    --linear-step``, no null-space drift: ``clik.drift_speed`` 0): after a learning update the joint error changes
+    by something else than the linear model predicts — the mismatch is at least half of the predicted change on
+    every joint (measured 60–97 %; wy 3.0 % where 1.05 % was predicted) — because friction at the ~100 velocity
+    reversals per joint and minute, and the stick–slip of the nearly still joints, depend on the command itself. The
+    model predicted wy ≤ 2 % for the next play; the twin gave more than twice that."""
     case = loops("smart_six-braking-gyro-linear")
     before, after, predicted = _linear_prediction(case, 1)
     share = _nonlinear_share(before, after, predicted)
