@@ -177,3 +177,28 @@ def test_accel_mode_is_untouched_by_the_drift_setting():
     plain = run_clik(robot, reference, ClikParams(drift_speed=0.0))
     drifting = run_clik(robot, reference, ClikParams(drift_speed=0.005))
     np.testing.assert_array_equal(drifting.q, plain.q)
+
+
+def test_on_the_twin_the_drift_keeps_the_pitch_joints_from_reversing():
+    """The independent plant: the harder twin (friction, its own servo) plays the 30-s traction gyro command of
+    SMART SiX with and without the drift; its true joint speeds (20-ms means of its log) reverse far less often
+    on the pitch joints 2, 3, 5 with the drift, counted after 15 s (before that the manipulability gradient's
+    climb moves them in one sign anyway). Measured, joints 1–6: 30/37/32/23/31/27 reversals without, 1/1/1/23/1/1
+    with the default (joint 4, the forearm roll, is in no parallel group)."""
+    from pipeline.files.params import params_from_dict
+    from pipeline.rig.twin import play, twin_params
+    from pipeline.runner import run
+
+    twin = twin_params("smart_six", "harder", seed=7)
+    counts = {}
+    for speed in (0.0, 0.005):
+        params = params_from_dict({"scenario": {"duration": 30.0}, "mode": "gyro", "clik": {"drift_speed": speed}})
+        result = run("traction", params)
+        log = play(twin, result.clik.t, np.asarray(result.rig.command))
+        t, q = np.asarray(log.t), np.asarray(log.q)
+        window = int(round(0.02 / (t[1] - t[0])))
+        speed_log = np.diff(q[::window], axis=0) / (t[window] - t[0])
+        settled = t[::window][1:] > 15.0
+        counts[speed] = [_sign_changes(speed_log[settled, j]) for j in PITCH_JOINTS["smart_six"]]
+    assert min(counts[0.0]) >= 10, counts
+    assert max(counts[0.005]) <= 0.25 * min(counts[0.0]), counts
