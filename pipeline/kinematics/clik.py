@@ -10,7 +10,8 @@ the Comau C4G Open cycle):
   q̇ = J*(ẋ_d + K e) + (I − J* J) q̇_0, q̇_0 = k_0 ∇w(q) + (return term).
   Accelerometer mode: 5-DOF task (position + roll/pitch), yaw free; the return term −k_ψ ψ ∂ψ/∂q keeps the yaw
   from wandering (a yawed sensor mixes the x/y translation channels). Gyroscope mode: 3-DOF task (attitude),
-  position free; the return term −k_p J_pᵀ(p − p₀) keeps the sensor near its neutral position.
+  position free; the return term −k_p J_pᵀ(p − p₀) keeps the sensor near its neutral position, and the null-space
+  drift b (:mod:`pipeline.kinematics.drift`, ``drift_speed``) moves p₀ with it so the joints do not reverse.
 
 Joint position, velocity and acceleration limits are enforced on every step (the velocity command is scaled,
 never silently clipped per joint, and each saturation is recorded with its first time). Which acceleration
