@@ -14,8 +14,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from pipeline.evaluation.metrics import CHANNELS
-from pipeline.washout.filters import evaluate_tf, filter_tf
-from pipeline.washout.modes import AccelWashoutParams, drift_tf, translation_highpass_tf
+from pipeline.washout import responses
+from pipeline.washout.modes import AccelWashoutParams
 
 MAX_POINTS = 2000
 """Points per series after decimation (two per bin: the bin's minimum and maximum): two per pixel column of the
@@ -88,18 +88,21 @@ BODE_LABELS = (
 def bode_responses(params: AccelWashoutParams, hz: np.ndarray = BODE_HZ) -> list[np.ndarray]:
     """Complex responses of every block and of the whole accel-mode path, in the order of :data:`BODE_LABELS`.
 
-    Composed from the blocks' own responses on the grid, not by transfer-function algebra (issue 19 item 2: the
-    python-control products and sums of :func:`~pipeline.washout.modes.translation_tf`, ``tilt_tf`` and
-    ``accel_path_tf`` cost ~60 ms a washout set, the Bode's whole budget): translation K·HP·HPd is the product of
-    the high-pass's and the drift compensator's responses; the complementary tilt 1 − K·HP·HPd (``tilt_tf``'s
-    (den − num)/den); the classical tilt K_t·LP; the path translation + tilt (``accel_path_tf``).
+    Composed from the blocks' own responses on the grid (:mod:`pipeline.washout.responses`: their formulas at
+    s = j2πf), not by transfer-function algebra (issue 19 item 2: the python-control products and sums of
+    :func:`~pipeline.washout.modes.translation_tf`, ``tilt_tf`` and ``accel_path_tf`` cost ~60 ms a washout set;
+    even the blocks' own ``control.tf`` objects, evaluated by their coefficients, cost 51–64 ms at load 15–18 against
+    0.27 ms for the formulas, ``bench/bench_bode.py``; the Bode's budget is 100 ms): translation K·HP·HPd is
+    the product of the high-pass's and the drift compensator's responses; the complementary tilt 1 − K·HP·HPd
+    (``tilt_tf``'s (den − num)/den); the classical tilt K_t·LP; the path translation + tilt (``accel_path_tf``).
     ``tests/test_bode_fast.py`` checks them against the pipeline's transfer functions."""
-    drift = evaluate_tf(drift_tf(params), hz)
-    translation = {axis: evaluate_tf(translation_highpass_tf(params, axis), hz) * drift for axis in "xyz"}
+    s = responses.laplace_points(hz)
+    drift = responses.drift_response(params, s)
+    translation = {axis: responses.translation_highpass_response(params, axis, s) * drift for axis in "xyz"}
     if params.split == "complementary":
         tilt = {axis: 1.0 - translation[axis] for axis in "xy"}
     else:
-        tilt = {axis: evaluate_tf(filter_tf(getattr(params, f"tilt_{axis}"), "lowpass"), hz) for axis in "xy"}
+        tilt = {axis: responses.filter_response(getattr(params, f"tilt_{axis}"), "lowpass", s) for axis in "xy"}
     return [translation["x"], translation["y"], translation["z"], tilt["x"], tilt["y"], drift,
             translation["x"] + tilt["x"], translation["y"] + tilt["y"]]
 

@@ -45,6 +45,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from test_browser import chromium_page, running_workbench, wait_for_result  # noqa: E402
 
+from app.layout_view import HIDE_3D_STYLE  # noqa: E402
 from pipeline.files.params import ParameterSet  # noqa: E402
 
 PAUSE_S = 0.15
@@ -271,6 +272,8 @@ def main() -> None:
     parser.add_argument("--changes", type=int, default=10)
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of braking (default 60)")
     parser.add_argument("--screenshot", help="save a screenshot of the analysis layout here")
+    parser.add_argument("--hide-3d", action="store_true",
+                        help="take the 3-D view out of the page (app.layout_view.HIDE_3D_STYLE): its share")
     parser.add_argument("--profile", action="store_true",
                         help="instead of the timings: per change, the messages and bytes sent, the charts the page "
                              "rebuilds and a trace of its main thread (scripting, layout, paint, WebGL readback)")
@@ -287,6 +290,8 @@ def main() -> None:
             page.get_by_text("Bode: washout blocks and accel path").click()
             page.get_by_text("CLIK", exact=True).first.click()
             page.get_by_text("Rig (real robot)").first.click()
+            if args.hide_3d:
+                page.add_style_tag(content=HIDE_3D_STYLE)
             if args.screenshot:
                 page.screenshot(path=args.screenshot, timeout=180_000)
             if args.profile:

@@ -10,8 +10,16 @@ import numpy as np
 import pytest
 
 from app import panels, plots
-from pipeline.washout.filters import FilterParams, evaluate_tf
-from pipeline.washout.modes import AccelWashoutParams, accel_path_tf, drift_tf, tilt_tf, translation_tf
+from pipeline.washout import responses
+from pipeline.washout.filters import FilterParams, evaluate_tf, filter_tf
+from pipeline.washout.modes import (
+    AccelWashoutParams,
+    accel_path_tf,
+    drift_tf,
+    tilt_tf,
+    translation_highpass_tf,
+    translation_tf,
+)
 
 HZ = np.logspace(-3, 2, 301)
 
@@ -59,3 +67,35 @@ def test_steady_range_keeps_a_range_the_new_data_fill() -> None:
     assert panels.steady_range((-1.0, 1.0), (-0.8, 0.9)) == (-1.0, 1.0)  # fits, fills 85 %: kept
     assert panels.steady_range((-1.0, 1.0), (-0.2, 0.3)) == (-0.2, 0.3)  # fills 25 %: a new range
     assert panels.steady_range((-1.0, 1.0), (-0.5, 1.2)) == (-0.5, 1.2)  # outgrows it: a new range
+
+
+BLOCKS = [FilterParams(order=order, cutoff_hz=cutoff, damping=damping, gain=gain)
+          for order, cutoff, damping, gain in ((1, 0.3, 0.7, 1.0), (2, 0.8, 0.4, 0.6), (3, 1.7, 0.9, 1.3),
+                                               (2, 5.0, 1.5, 0.0))]
+
+
+@pytest.mark.parametrize("kind", ["highpass", "lowpass"])
+def test_block_formulas_equal_their_transfer_functions(kind: str) -> None:
+    """``pipeline.washout.responses`` (the formulas at s = j2πf) against ``filter_tf`` / ``drift_tf`` /
+    ``translation_highpass_tf`` evaluated by their polynomial coefficients, per order, both kinds."""
+    s = responses.laplace_points(HZ)
+    for block in BLOCKS:
+        direct, oracle = responses.filter_response(block, kind, s), evaluate_tf(filter_tf(block, kind), HZ)
+        assert np.max(np.abs(direct - oracle) / np.maximum(np.abs(oracle), 1e-6)) < 1e-8, block
+    for params in SETS.values():
+        for axis in "xyz":
+            oracle = evaluate_tf(translation_highpass_tf(params, axis), HZ)
+            direct = responses.translation_highpass_response(params, axis, s)
+            assert np.max(np.abs(direct - oracle) / np.maximum(np.abs(oracle), 1e-6)) < 1e-8, axis
+        oracle = evaluate_tf(drift_tf(params), HZ)
+        assert np.max(np.abs(responses.drift_response(params, s) - oracle) / np.maximum(np.abs(oracle), 1e-6)) < 1e-8
+
+
+def test_block_formulas_by_hand() -> None:
+    """Hand values: a first-order high-pass is 1/√2 at its cutoff with +45°; a second-order low-pass with ζ = 0.5
+    is K/(2jζ) = −jK at its cutoff (|H| = 1/(2ζ) = 1, −90°)."""
+    hp = responses.filter_response(FilterParams(order=1, cutoff_hz=2.0), "highpass", responses.laplace_points([2.0]))
+    assert abs(hp[0] - (0.5 + 0.5j)) < 1e-12
+    lp = responses.filter_response(FilterParams(order=2, cutoff_hz=0.5, damping=0.5, gain=0.8), "lowpass",
+                                   responses.laplace_points([0.5]))
+    assert abs(lp[0] - (-0.8j)) < 1e-12
