@@ -17,6 +17,7 @@ import numpy as np
 import viser
 
 from app import panels, plots, rig_panel, rig_plots
+from app.layout_view import LayoutView
 from app.messages import grey
 from app.open_folders import OpenFolders
 from app.shell_api import Shell
@@ -81,7 +82,8 @@ def bode_series() -> tuple[viser.uplot.Series, ...]:
 class AnalysisView:
     """The "Plots" tab (built inside the caller's ``with tabs.add_tab(...)``)."""
 
-    def __init__(self, shell: Shell) -> None:
+    def __init__(self, shell: Shell, panel: Any) -> None:
+        """``panel``: the analysis panel this view is built in (the layout docks it, :mod:`app.layout_view`)."""
         self.shell = shell
         gui = shell.server.gui
         folders = shell.folders
@@ -97,6 +99,7 @@ class AnalysisView:
         self.baseline: Result | None = None  # the pinned baseline, overlaid on the signal plots
         self._axes_units: UnitChoice | None = None  # the units the signal plots' axes name
         self.verdict_md = gui.add_markdown("")  # the verdict line again, pinned on top of the plots
+        self.layout = LayoutView(shell, panel)  # Analysis (wide plots, 3-D paused) or 3-D
         self.units = gui.add_dropdown(
             "units of force and rate", tuple(CHOICES), initial_value=shell.units.choice.label,
             hint="specific force in m/s² or mg, angular rate in rad/s or °/s: on every plot here and on the Sensor "
@@ -340,18 +343,3 @@ class AnalysisView:
         with self.shell.server.atomic():
             for handle, data in zip(self.channel_plots, self._channel_data, strict=True):
                 handle.data = plots.with_cursor(data, t)
-
-
-CONTROLS_WIDTH = 440
-ANALYSIS_WIDTH = 960
-"""Pixels of the controls (docked left) and of the analysis panel (docked right): on a 1600 px screen the signal
-plots are ≥ 900 px wide, the 3-D view is the pane between (a panel can be minimised to widen it). Docking the
-analysis panel left too was tried: viser then ignores its width (plots 261 px)."""
-
-
-def dock_beside_controls(gui: viser.GuiApi, analysis_panel: Any) -> None:
-    """Controls on the left, the analysis panel on the right, the 3-D view between them."""
-    gui.main_panel.dock_left()
-    gui.main_panel.set_width(CONTROLS_WIDTH)
-    analysis_panel.dock_right()
-    analysis_panel.set_width(ANALYSIS_WIDTH)

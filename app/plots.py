@@ -19,7 +19,7 @@ from pipeline.washout.modes import AccelWashoutParams
 
 MAX_POINTS = 2000
 """Points per series after decimation (two per bin: the bin's minimum and maximum): two per pixel column of the
-widest time plot (the ~900 px drawing area of the 960 px analysis panel, ``app.analysis_view.ANALYSIS_WIDTH``), so
+widest time plot (the ~900 px drawing area of the analysis panel, ``app.layout_view.ANALYSIS_WIDTHS``), so
 every column keeps its extremes; 4000 sent twice the data for no visible difference (issue 19 item 2)."""
 
 BODE_HZ = np.logspace(-2.5, math.log10(50.0), 400)

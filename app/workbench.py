@@ -36,7 +36,7 @@ from typing import Any
 import viser
 
 from app import security, server_guards
-from app.analysis_view import AnalysisView, dock_beside_controls
+from app.analysis_view import AnalysisView
 from app.campaign_tab import add_tab as add_campaign_tab
 from app.history_view import HistoryView
 from app.messages import grey, plain_message, screen_text
@@ -115,7 +115,7 @@ class Workbench:
             self.tune = TuneView(self)
         self.analysis_panel = server.gui.add_panel()  # signals beside the controls (issue 19 item 3)
         with self.analysis_panel.add_tab("Plots", viser.Icon.CHART_LINE):
-            self.analysis = AnalysisView(self)
+            self.analysis = AnalysisView(self, self.analysis_panel)  # docks the panels per the page layout
             self.history = HistoryView(self, {b.path: b.label for b in self.tune.bindings if b.label},
                                        on_baseline=self.analysis.show_baseline)
         with tabs.add_tab("Results", viser.Icon.LIST_CHECK):
@@ -127,7 +127,6 @@ class Workbench:
         self.rig_loop = add_rig_loop_tab(self, tabs)  # Rig loop: learn from the measured run (issue 18 item 5)
         self.campaign_tab = add_campaign_tab(self, tabs)  # Campaign → auto-tune (issue 12)
         self.odometry_tab = add_odometry_tab(self, tabs)  # Odometry test (issue 20)
-        dock_beside_controls(server.gui, self.analysis_panel)  # controls | 3-D view | analysis
         self.view = ArmView(server)
         self.playback = Playback(self.view, self._on_frame)
         self.playback.on_tick = self._on_tick

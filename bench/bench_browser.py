@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import statistics
 import sys
@@ -133,13 +134,30 @@ def page_task_seconds(page) -> float:  # noqa: ANN001
     return float(next(m["value"] for m in metrics if m["name"] == "TaskDuration"))
 
 
+TOGGLE_3D = """([hide, css]) => {
+    let style = document.getElementById('ww-bench-hide-3d');
+    if (!style) {
+        style = document.createElement('style');
+        style.id = 'ww-bench-hide-3d';
+        style.textContent = css;
+        document.head.appendChild(style);
+    }
+    style.disabled = !hide;
+}"""
+"""Take the 3-D view out of the page (or put it back) with :data:`app.layout_view.HIDE_3D_STYLE`."""
+
+
 def measure(page, app, clock: ServerClock, label: str, values: list[str], nth: int = 0,  # noqa: ANN001
-            bode: bool = False) -> dict[str, list[float]]:
+            bode: bool = False, hide_3d: list[bool] | None = None) -> dict[str, list[float]]:
     """Per change: seconds from Enter to the preview (+ its plots), the verdict, the redrawn plots, the redrawn
-    Bode; the server's share (wall and CPU of the worker, submit → preview)."""
+    Bode; the server's share (wall and CPU of the worker, submit → preview). With ``hide_3d`` (one flag per
+    change), the 3-D view is taken out of the page (or put back) half a second before that change."""
     out: dict[str, list[float]] = {k: [] for k in COLUMNS}
-    for value in values:
+    for index, value in enumerate(values):
         assert app.wait(120)
+        if hide_3d is not None:
+            page.evaluate(TOGGLE_3D, [hide_3d[index], HIDE_3D_STYLE])
+            page.wait_for_timeout(500)
         target = app.results + 1
         before_bode = signature(page, BODE)
         clock.previewed = 0.0
@@ -149,10 +167,13 @@ def measure(page, app, clock: ServerClock, label: str, values: list[str], nth: i
             page.wait_for_function(f"() => ({CANVAS_SIGNATURE})({BODE!r}) !== {before_bode!r}", polling=10)
             out["bode"].append(time.perf_counter() - start)
         first = page.wait_for_function(PREVIEW_OR_RESULT, arg=target, polling=10, timeout=120_000).json_value()
-        if first == "preview":  # else the whole run came before a poll saw its preview
+        if first == "preview":  # else the whole run came before a poll saw its preview (NaN: not in the median)
             page.evaluate(TWO_FRAMES)
             out["preview"].append(time.perf_counter() - start)
             out["preview page busy"].append(page_task_seconds(page) - page_cpu)
+        else:
+            out["preview"].append(math.nan)
+            out["preview page busy"].append(math.nan)
         wait_for_result(page, target, timeout_ms=120_000)
         out["verdict"].append(time.perf_counter() - start)
         page.evaluate(TWO_FRAMES)  # the plots' data came before the status line (one batch): drawn by then
@@ -161,8 +182,7 @@ def measure(page, app, clock: ServerClock, label: str, values: list[str], nth: i
         assert app.wait(120)
         out["server"].append(float(app.last_elapsed or 0.0))
         out["server CPU"].append(clock.cpu)
-        if clock.previewed:
-            out["preview server"].append(clock.previewed - clock.submitted)
+        out["preview server"].append(clock.previewed - clock.submitted if clock.previewed else math.nan)
     return out
 
 
@@ -272,8 +292,10 @@ def main() -> None:
     parser.add_argument("--changes", type=int, default=10)
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of braking (default 60)")
     parser.add_argument("--screenshot", help="save a screenshot of the analysis layout here")
-    parser.add_argument("--hide-3d", action="store_true",
-                        help="take the 3-D view out of the page (app.layout_view.HIDE_3D_STYLE): its share")
+    parser.add_argument("--compare-3d", action="store_true",
+                        help="the 3-D view's share: 2 × --changes per control, in pairs shown, shown, hidden, hidden "
+                             "(app.layout_view.HIDE_3D_STYLE), … so both see the same values and the same load; "
+                             "one row per control and state")
     parser.add_argument("--profile", action="store_true",
                         help="instead of the timings: per change, the messages and bytes sent, the charts the page "
                              "rebuilds and a trace of its main thread (scripting, layout, paint, WebGL readback)")
@@ -290,32 +312,41 @@ def main() -> None:
             page.get_by_text("Bode: washout blocks and accel path").click()
             page.get_by_text("CLIK", exact=True).first.click()
             page.get_by_text("Rig (real robot)").first.click()
-            if args.hide_3d:
-                page.add_style_tag(content=HIDE_3D_STYLE)
             if args.screenshot:
                 page.screenshot(path=args.screenshot, timeout=180_000)
             if args.profile:
                 profile(page, app, [("cutoff (Hz)", "0.6"), ("cutoff (Hz)", "1.0"), ("Kp position gain (1/s)", "90"),
                                     ("transport delay (ms)", "25")])
                 return
-            kinds = {
-                "cutoff": measure(page, app, clock, "cutoff (Hz)", ["0.6" if i % 2 == 0 else "1.0" for i in range(n)],
-                                  bode=True),
-                "order": measure(page, app, clock, "order", [str(3 - i % 2) for i in range(n)], bode=True),
-                "CLIK gain": measure(page, app, clock, "Kp position gain (1/s)",
-                                     [str(90 + 10 * (i % 2)) for i in range(n)]),
-                "rig delay": measure(page, app, clock, "transport delay (ms)",
-                                     [str(20 + 5 * (i % 2)) for i in range(n)]),
-            }
+            plan: list[tuple[str, str, list[str], bool]] = [
+                ("cutoff", "cutoff (Hz)", ["0.6", "1.0"], True), ("order", "order", ["3", "2"], True),
+                ("CLIK gain", "Kp position gain (1/s)", ["90", "100"], False),
+                ("rig delay", "transport delay (ms)", ["20", "25"], False)]
+            kinds: dict[str, dict[str, list[float]]] = {}
+            for kind, label, pair, bode in plan:
+                if not args.compare_3d:
+                    kinds[kind] = measure(page, app, clock, label, [pair[i % 2] for i in range(n)], bode=bode)
+                    continue
+                hidden = [(i // 2) % 2 == 1 for i in range(2 * n)]
+                times = measure(page, app, clock, label, [pair[i % 2] for i in range(2 * n)], bode=bode,
+                                hide_3d=hidden)
+                for state in (False, True):
+                    kinds[f"{kind}, 3-D {'hidden' if state else 'shown'}"] = {
+                        k: [v for v, h in zip(times[k], hidden, strict=False) if h == state] for k in times}
     columns = tuple(c.replace("bode", "Bode") for c in COLUMNS)
     print(f"braking {args.duration:g} s, {n} changes per kind, medians in ms, load average "
           f"{' '.join(f'{x:.1f}' for x in load)} → {' '.join(f'{x:.1f}' for x in os.getloadavg())} "
           "(shared machine: see the docstring)")
-    print(f"{'control':<10} " + " ".join(f"{c:>9}" if len(c) <= 9 else c for c in columns))
+    width = max(len(kind) for kind in kinds)
+    print(f"{'control':<{width}} " + " ".join(f"{c:>9}" if len(c) <= 9 else c for c in columns))
     for kind, times in kinds.items():
-        cells = [f"{1000 * statistics.median(times[k.replace('Bode', 'bode')]):{max(9, len(k))}.0f}"
-                 if times[k.replace('Bode', 'bode')] else f"{'–':>{max(9, len(k))}}" for k in columns]
-        print(f"{kind:<10} " + " ".join(cells))
+        cells = []
+        for column in columns:
+            seen = [v for v in times[column.replace("Bode", "bode")] if not math.isnan(v)]
+            cells.append(f"{1000 * statistics.median(seen):{max(9, len(column))}.0f}" if seen
+                         else f"{'–':>{max(9, len(column))}}")
+        print(f"{kind:<{width}} " + " ".join(cells))
+
 
 if __name__ == "__main__":
     main()

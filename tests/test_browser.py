@@ -27,6 +27,7 @@ import viser
 
 from app import plots, rig_plots
 from app.analysis_view import JOINTS_FOLDER
+from app.layout_view import ANALYSIS, LAYOUT_LABEL, THREE_D
 from app.open_folders import REPORT_LABEL
 from app.workbench import Workbench, build_workbench
 from pipeline.files.params import ParameterSet, params_to_dict
@@ -365,3 +366,52 @@ def test_a_closed_folder_gets_no_plot_data_until_it_is_opened(workbench_page) ->
                                f"return c && c.length === {len(expected[1])}; }}", timeout=30_000)
         shown = np.array(page.evaluate(CHART_COLUMN, [title, 1]), dtype=float)
         np.testing.assert_allclose(shown, expected[1], rtol=1e-5, atol=1e-9)
+
+
+LAYOUT_PROBE = """() => ({
+    frames: window.__viserTestpoints.rendererInfo.render.frame,
+    sensor: window.__viserMutable.nodeRefFromName['/sensor'].position.toArray(),
+    plot: document.querySelector('.uplot canvas').getBoundingClientRect().width,
+})"""
+"""What the page shows: three.js's count of rendered frames, the sensor frame's position in the page's scene, the
+width of the first signal plot's canvas."""
+
+
+@needs_chromium
+def test_analysis_layout_pauses_the_3d_view_and_the_3d_layout_shows_the_last_pose(workbench_page) -> None:  # noqa: ANN001
+    """Issue 19 (a layout the user switches): by default (Analysis) the signal plots are ≥ 900 px wide on the
+    1600 px page and the 3-D view renders no frame, not even viser's once-a-second heartbeat, through a whole
+    change; the scene still takes the new pose, and choosing "3-D" renders it: the sensor frame where the server
+    put it for the last result, and narrower plots."""
+    with workbench_page as (app, port, page):
+        layout = app.analysis.layout
+        assert layout.layout == ANALYSIS and layout.control.value == ANALYSIS
+        try:
+            app.playback.seek(10.0)  # mid-run, where the washout moves the sensor
+            wait_until(lambda: np.allclose(page.evaluate(LAYOUT_PROBE)["sensor"], app.view.sensor.position,
+                                           atol=1e-6))  # scene messages are applied while paused
+            page.wait_for_timeout(1000)  # frames the page drew while it loaded, before the layout's style came
+            first = page.evaluate(LAYOUT_PROBE)
+            assert first["plot"] >= 900
+            before = np.array(app.view.sensor.position)
+            target = app.results + 1
+            type_cutoff(page, "1.3", leave="Enter")
+            wait_for_result(page, target)
+            assert app.wait(60) and app.result is not None
+            assert app.result.params.accel_washout.translation_x.cutoff_hz == 1.3
+            after = np.array(app.view.sensor.position)
+            assert not np.allclose(before, after, atol=1e-6)  # the change moved the sensor at 10 s
+            page.wait_for_timeout(2500)  # the heartbeat would have drawn two frames by now
+            paused = page.evaluate(LAYOUT_PROBE)
+            assert paused["frames"] == first["frames"], (first, paused)  # no frame through the change
+            page.get_by_label(LAYOUT_LABEL, exact=True).click()
+            page.get_by_role("option", name=THREE_D).click()
+            wait_until(lambda: layout.layout == THREE_D)
+            page.wait_for_function("n => window.__viserTestpoints.rendererInfo.render.frame > n",
+                                   arg=paused["frames"])
+            shown = page.evaluate(LAYOUT_PROBE)
+            np.testing.assert_allclose(shown["sensor"], after, atol=1e-6)
+            assert shown["plot"] < 700  # the 3-D view took width from the plots
+        finally:
+            layout.control.value = ANALYSIS  # the module's other tests start in the default layout
+        assert layout.layout == ANALYSIS
