@@ -35,6 +35,7 @@ BASELINE_STYLE = {"stroke": "rgba(227, 119, 194, 0.6)", "width": 2.5, "dash": (8
 trace (uPlot draws in series order), so the red shows through it where the two coincide."""
 
 
+SIGNALS_FOLDER = "Signals: reproduced vs reference"
 BODE_FOLDER = "Bode: washout blocks and accel path"
 SPECTRA_FOLDER = "Measured gain and coherence"
 PSD_FOLDER = "Power spectra: reference vs on the rig"
@@ -94,6 +95,7 @@ class AnalysisView:
         self._bode_wanted: Any = None  # the washout parameters they should show (drawn when their folder is open)
         self._full: Result | None = None  # the last whole result given to show(): what a folder opened draws
         self._fresh: set[str] = set()  # labels of the folders whose plots show it
+        self._signals_wanted: tuple[Result, bool] | None = None  # (result, preview) the closed signals should show
         self.open_folders = OpenFolders(shell.server, self._draw_opened)
         self._shown: Result | None = None  # the result the plots show (redrawn on a unit or baseline change)
         self.baseline: Result | None = None  # the pinned baseline, overlaid on the signal plots
@@ -107,7 +109,7 @@ class AnalysisView:
         shell.guard.remember(self.units)
         self.units.on_update(lambda event: self._choose_units(event.client))
         shell.units.on_change(lambda _choice: self.redraw())
-        with gui.add_folder("Signals: reproduced vs reference"):
+        with gui.add_folder(SIGNALS_FOLDER):
             gui.add_markdown(grey("wide grey = reference (what the train felt), red = on the rig (what the sensor "
                                   "will read), green = error (on the rig − reference), dashed grey = ideal robot "
                                   "(moves exactly as commanded), dashed pink = the pinned baseline, black dot = "
@@ -220,7 +222,15 @@ class AnalysisView:
     def show_signals(self, result: Result, preview: bool = False) -> None:
         """The six signal plots only (the coarse pass's ``preview``, issue 19 item 2: the folded Bode, spectra, joint
         and torque plots keep the last whole result until the next one, rather than being drawn twice per change).
-        A preview's y ranges only grow (its seconds are a part of the run the whole result will show)."""
+        A preview's y ranges only grow (its seconds are a part of the run the whole result will show). While no
+        browser shows their folder open, they are drawn when it is opened (:meth:`_draw_opened`)."""
+        self._shown = result
+        self._signals_wanted = (result, preview)
+        if self.open_folders.is_open(SIGNALS_FOLDER):
+            self._draw_signals(result, preview)
+
+    def _draw_signals(self, result: Result, preview: bool) -> None:
+        self._signals_wanted = None
         fill = 0.0 if preview else 0.5
         self._shown = result
         units = self.shell.units.choice
@@ -264,6 +274,8 @@ class AnalysisView:
     def _draw_opened(self) -> None:
         """A browser opened a folder (viser's thread): draw the folders now open that do not show the last result."""
         with self.shell.lock, self.shell.server.atomic():
+            if self._signals_wanted is not None and self.open_folders.is_open(SIGNALS_FOLDER):
+                self._draw_signals(*self._signals_wanted)
             if self._bode_wanted is not None:
                 self.show_bode(self._bode_wanted)
             result = self._full
@@ -337,7 +349,8 @@ class AnalysisView:
         scrubbed, every 2 s while playing (each move resends the decimated traces)."""
         shown, when = self._cursor_shown
         now = time.perf_counter()
-        if t == shown or not self._channel_data or now - when < (2.0 if playing else 0.3):
+        if t == shown or not self._channel_data or now - when < (2.0 if playing else 0.3) or \
+                self._signals_wanted is not None:  # closed in every browser: drawn with the cursor when opened
             return
         self._cursor_shown = (t, now)
         with self.shell.server.atomic():

@@ -46,7 +46,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from test_browser import chromium_page, running_workbench, wait_for_result  # noqa: E402
 
-from app.layout_view import HIDE_3D_STYLE  # noqa: E402
+from app.layout_view import ANALYSIS, HIDE_3D_STYLE, THREE_D  # noqa: E402
 from pipeline.files.params import ParameterSet  # noqa: E402
 
 PAUSE_S = 0.15
@@ -134,6 +134,18 @@ def page_task_seconds(page) -> float:  # noqa: ANN001
     return float(next(m["value"] for m in metrics if m["name"] == "TaskDuration"))
 
 
+def show_3d(page, app, shown: bool) -> None:  # noqa: ANN001
+    """The 3-D view in the page (``shown``) or paused: the page layout "3-D" or "Analysis" (:mod:`app.layout_view`),
+    or, on a tree without that switch, :data:`TOGGLE_3D`; then half a second for the page to settle."""
+    layout = getattr(app.analysis, "layout", None)
+    if layout is not None:
+        with app.lock:
+            layout.control.value = THREE_D if shown else ANALYSIS  # runs its callback: docks, shows or pauses
+    else:
+        page.evaluate(TOGGLE_3D, [not shown, HIDE_3D_STYLE])
+    page.wait_for_timeout(500)
+
+
 TOGGLE_3D = """([hide, css]) => {
     let style = document.getElementById('ww-bench-hide-3d');
     if (!style) {
@@ -151,13 +163,12 @@ def measure(page, app, clock: ServerClock, label: str, values: list[str], nth: i
             bode: bool = False, hide_3d: list[bool] | None = None) -> dict[str, list[float]]:
     """Per change: seconds from Enter to the preview (+ its plots), the verdict, the redrawn plots, the redrawn
     Bode; the server's share (wall and CPU of the worker, submit → preview). With ``hide_3d`` (one flag per
-    change), the 3-D view is taken out of the page (or put back) half a second before that change."""
+    change), the 3-D view is paused (or shown) before that change (:func:`show_3d`)."""
     out: dict[str, list[float]] = {k: [] for k in COLUMNS}
     for index, value in enumerate(values):
         assert app.wait(120)
         if hide_3d is not None:
-            page.evaluate(TOGGLE_3D, [hide_3d[index], HIDE_3D_STYLE])
-            page.wait_for_timeout(500)
+            show_3d(page, app, not hide_3d[index])
         target = app.results + 1
         before_bode = signature(page, BODE)
         clock.previewed = 0.0
@@ -292,10 +303,12 @@ def main() -> None:
     parser.add_argument("--changes", type=int, default=10)
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of braking (default 60)")
     parser.add_argument("--screenshot", help="save a screenshot of the analysis layout here")
+    parser.add_argument("--layout", choices=("analysis", "3-d"), default="analysis",
+                        help="the page layout to measure in (app.layout_view; default: Analysis, the 3-D view paused)")
     parser.add_argument("--compare-3d", action="store_true",
-                        help="the 3-D view's share: 2 × --changes per control, in pairs shown, shown, hidden, hidden "
-                             "(app.layout_view.HIDE_3D_STYLE), … so both see the same values and the same load; "
-                             "one row per control and state")
+                        help="the 3-D view's share: 2 × --changes per control, in pairs 3-D, 3-D, Analysis, Analysis, "
+                             "… (the page layout; on a tree without it, app.layout_view.HIDE_3D_STYLE), so both see "
+                             "the same values and the same load; one row per control and state")
     parser.add_argument("--profile", action="store_true",
                         help="instead of the timings: per change, the messages and bytes sent, the charts the page "
                              "rebuilds and a trace of its main thread (scripting, layout, paint, WebGL readback)")
@@ -309,6 +322,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         with running_workbench(Path(tmp), params) as (app, port), chromium_page(port) as page:
             clock = ServerClock(app)
+            if args.layout == "3-d":
+                show_3d(page, app, True)
             page.get_by_text("Bode: washout blocks and accel path").click()
             page.get_by_text("CLIK", exact=True).first.click()
             page.get_by_text("Rig (real robot)").first.click()

@@ -26,7 +26,7 @@ import pytest
 import viser
 
 from app import plots, rig_plots
-from app.analysis_view import JOINTS_FOLDER
+from app.analysis_view import JOINTS_FOLDER, SIGNALS_FOLDER
 from app.layout_view import ANALYSIS, LAYOUT_LABEL, THREE_D
 from app.open_folders import REPORT_LABEL
 from app.workbench import Workbench, build_workbench
@@ -366,6 +366,21 @@ def test_a_closed_folder_gets_no_plot_data_until_it_is_opened(workbench_page) ->
                                f"return c && c.length === {len(expected[1])}; }}", timeout=30_000)
         shown = np.array(page.evaluate(CHART_COLUMN, [title, 1]), dtype=float)
         np.testing.assert_allclose(shown, expected[1], rtol=1e-5, atol=1e-9)
+        # the signal plots are gated the same way: closed, a change sends them nothing; opened, the current result
+        signal = view.channel_plots[0]
+        page.get_by_text(SIGNALS_FOLDER, exact=True).click()
+        wait_until(lambda: not view.open_folders.is_open(SIGNALS_FOLDER))
+        stale, target = signal.data, app.results + 1
+        press_cutoff(page, "ArrowLeft", times=10)
+        wait_for_result(page, target)
+        assert app.wait(60) and app.result is not None
+        assert signal.data is stale
+        page.get_by_text(SIGNALS_FOLDER, exact=True).click()
+        wait_until(lambda: signal.data is not stale, timeout=30.0)
+        expected, _ = rig_plots.channel_data(app.result.clik.t, app.result, 0, app.units.choice)
+        for column in range(len(expected)):  # the current result's traces (the page's data has the cursor last)
+            np.testing.assert_allclose(signal.data[column], expected[column])
+        assert not np.allclose(np.asarray(stale[2]), expected[2])  # the change moved the on-rig trace
 
 
 LAYOUT_PROBE = """() => ({
