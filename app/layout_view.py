@@ -42,8 +42,8 @@ three.js marks ``data-engine``) is moved out of the viewport and shrunk to 8 × 
 page reads no WebGL frame back; should a frame be drawn anyway, it is 8 × 8 px. Messages that change the scene are
 still applied (viser drains its queue in the frame callbacks, which still run). ``display: none`` was tried first:
 in 5 of 7 runs of the browser test, frames kept being drawn (into a 1600 × 1000 buffer nobody saw)."""
-PAUSED_NOTE_STYLE = ("div:has(> div > div > div > canvas[data-engine])::before {content: '3-D view paused: page "
-                     "layout'; position: absolute; inset: 40% 0 auto 0; text-align: center; color: #868e96; "
+PAUSED_NOTE_STYLE = ("div:has(> div > div > div > canvas[data-engine])::before {content: '3-D view paused (see page "
+                     "layout)'; position: absolute; inset: 40% 0 auto 0; text-align: center; color: #868e96; "
                      "font-size: 13px; writing-mode: vertical-rl; margin: auto;}")
 """A word in the strip the 3-D view leaves, so the empty strip explains itself."""
 
