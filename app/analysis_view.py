@@ -17,6 +17,7 @@ import numpy as np
 import viser
 
 from app import panels, plots, rig_panel, rig_plots
+from app.layout_view import LayoutView
 from app.messages import grey
 from app.open_folders import OpenFolders
 from app.shell_api import Shell
@@ -34,6 +35,7 @@ BASELINE_STYLE = {"stroke": "rgba(227, 119, 194, 0.6)", "width": 2.5, "dash": (8
 trace (uPlot draws in series order), so the red shows through it where the two coincide."""
 
 
+SIGNALS_FOLDER = "Signals: reproduced vs reference"
 BODE_FOLDER = "Bode: washout blocks and accel path"
 SPECTRA_FOLDER = "Measured gain and coherence"
 PSD_FOLDER = "Power spectra: reference vs on the rig"
@@ -81,7 +83,8 @@ def bode_series() -> tuple[viser.uplot.Series, ...]:
 class AnalysisView:
     """The "Plots" tab (built inside the caller's ``with tabs.add_tab(...)``)."""
 
-    def __init__(self, shell: Shell) -> None:
+    def __init__(self, shell: Shell, panel: Any) -> None:
+        """``panel``: the analysis panel this view is built in (the layout docks it, :mod:`app.layout_view`)."""
         self.shell = shell
         gui = shell.server.gui
         folders = shell.folders
@@ -92,11 +95,13 @@ class AnalysisView:
         self._bode_wanted: Any = None  # the washout parameters they should show (drawn when their folder is open)
         self._full: Result | None = None  # the last whole result given to show(): what a folder opened draws
         self._fresh: set[str] = set()  # labels of the folders whose plots show it
+        self._signals_wanted: tuple[Result, bool] | None = None  # (result, preview) the closed signals should show
         self.open_folders = OpenFolders(shell.server, self._draw_opened)
         self._shown: Result | None = None  # the result the plots show (redrawn on a unit or baseline change)
         self.baseline: Result | None = None  # the pinned baseline, overlaid on the signal plots
         self._axes_units: UnitChoice | None = None  # the units the signal plots' axes name
         self.verdict_md = gui.add_markdown("")  # the verdict line again, pinned on top of the plots
+        self.layout = LayoutView(shell, panel)  # Analysis (wide plots, 3-D paused) or 3-D
         self.units = gui.add_dropdown(
             "units of force and rate", tuple(CHOICES), initial_value=shell.units.choice.label,
             hint="specific force in m/s² or mg, angular rate in rad/s or °/s: on every plot here and on the Sensor "
@@ -104,7 +109,7 @@ class AnalysisView:
         shell.guard.remember(self.units)
         self.units.on_update(lambda event: self._choose_units(event.client))
         shell.units.on_change(lambda _choice: self.redraw())
-        with gui.add_folder("Signals: reproduced vs reference"):
+        with gui.add_folder(SIGNALS_FOLDER):
             gui.add_markdown(grey("wide grey = reference (what the train felt), red = on the rig (what the sensor "
                                   "will read), green = error (on the rig − reference), dashed grey = ideal robot "
                                   "(moves exactly as commanded), dashed pink = the pinned baseline, black dot = "
@@ -217,7 +222,15 @@ class AnalysisView:
     def show_signals(self, result: Result, preview: bool = False) -> None:
         """The six signal plots only (the coarse pass's ``preview``, issue 19 item 2: the folded Bode, spectra, joint
         and torque plots keep the last whole result until the next one, rather than being drawn twice per change).
-        A preview's y ranges only grow (its seconds are a part of the run the whole result will show)."""
+        A preview's y ranges only grow (its seconds are a part of the run the whole result will show). While no
+        browser shows their folder open, they are drawn when it is opened (:meth:`_draw_opened`)."""
+        self._shown = result
+        self._signals_wanted = (result, preview)
+        if self.open_folders.is_open(SIGNALS_FOLDER):
+            self._draw_signals(result, preview)
+
+    def _draw_signals(self, result: Result, preview: bool) -> None:
+        self._signals_wanted = None
         fill = 0.0 if preview else 0.5
         self._shown = result
         units = self.shell.units.choice
@@ -261,6 +274,8 @@ class AnalysisView:
     def _draw_opened(self) -> None:
         """A browser opened a folder (viser's thread): draw the folders now open that do not show the last result."""
         with self.shell.lock, self.shell.server.atomic():
+            if self._signals_wanted is not None and self.open_folders.is_open(SIGNALS_FOLDER):
+                self._draw_signals(*self._signals_wanted)
             if self._bode_wanted is not None:
                 self.show_bode(self._bode_wanted)
             result = self._full
@@ -334,24 +349,10 @@ class AnalysisView:
         scrubbed, every 2 s while playing (each move resends the decimated traces)."""
         shown, when = self._cursor_shown
         now = time.perf_counter()
-        if t == shown or not self._channel_data or now - when < (2.0 if playing else 0.3):
+        if t == shown or not self._channel_data or now - when < (2.0 if playing else 0.3) or \
+                self._signals_wanted is not None:  # closed in every browser: drawn with the cursor when opened
             return
         self._cursor_shown = (t, now)
         with self.shell.server.atomic():
             for handle, data in zip(self.channel_plots, self._channel_data, strict=True):
                 handle.data = plots.with_cursor(data, t)
-
-
-CONTROLS_WIDTH = 440
-ANALYSIS_WIDTH = 960
-"""Pixels of the controls (docked left) and of the analysis panel (docked right): on a 1600 px screen the signal
-plots are ≥ 900 px wide, the 3-D view is the pane between (a panel can be minimised to widen it). Docking the
-analysis panel left too was tried: viser then ignores its width (plots 261 px)."""
-
-
-def dock_beside_controls(gui: viser.GuiApi, analysis_panel: Any) -> None:
-    """Controls on the left, the analysis panel on the right, the 3-D view between them."""
-    gui.main_panel.dock_left()
-    gui.main_panel.set_width(CONTROLS_WIDTH)
-    analysis_panel.dock_right()
-    analysis_panel.set_width(ANALYSIS_WIDTH)
