@@ -1,0 +1,443 @@
+"""Robot programs (pipeline/programs): results that are computed and were never asserted — the numbers inside the
+checker's one-line verdicts, the edges of its tolerances, its peaks and margins, the decimation's bookkeeping, the
+odometer's fades, the header's fields and the refusals of hand-made program files (issue 22).
+
+Oracles: programs built here in closed form (a constant acceleration a from row r gives the central-difference
+speed a·T·(k − r) and acceleration a exactly; a quintic ramp stays inside every limit), message texts written out
+by hand from the module docstrings (degrees with the stated decimals), the smoothstep 10τ³ − 15τ⁴ + 6τ⁵ written out
+here, trapezoid sums by hand, scipy's rotations for the URDF transforms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.errors import InputError
+from pipeline.kinematics.limit_policy import limit_policy
+from pipeline.kinematics.robots import load_robot
+from pipeline.programs.checker import ProgramFile, check_file, check_program, finite_program
+
+T = 0.002  # s, the SMART SiX C4G Open cycle (pipeline/programs/c4g.py)
+HOME = np.radians([0.0, 0.0, 0.0, 0.0, 90.0, 0.0])  # SMART SiX calibration pose in the URDF convention
+
+
+@pytest.fixture(scope="module")
+def smart_six():
+    return load_robot("smart_six")
+
+
+def at_home(rows: int = 40, home: np.ndarray = HOME) -> np.ndarray:
+    return np.tile(home, (rows, 1))
+
+
+def constant_acceleration(rows: int, joint: int, start: int, a: float) -> np.ndarray:
+    """At home until row ``start``, then joint ``joint`` at q = a·T²·(k − start)²/2 (from rest, accelerating)."""
+    q = at_home(rows)
+    k = np.arange(rows) - start
+    q[:, joint] += np.where(k > 0, 0.5 * a * (k * T) ** 2, 0.0)
+    return q
+
+
+def quintic_ramp(rows: int, joint: int, start: int, stop: int, height: float) -> np.ndarray:
+    """At home, then joint ``joint`` raised by ``height`` rad along 10s³ − 15s⁴ + 6s⁵ between rows start and stop."""
+    q = at_home(rows)
+    s = np.clip((np.arange(rows) - start) / (stop - start), 0.0, 1.0)
+    q[:, joint] += height * (10 * s**3 - 15 * s**4 + 6 * s**5)
+    return q
+
+
+# ---------------------------------------------------------------------------------------------- checker verdicts
+
+
+def test_a_late_row_is_named_with_its_step_and_time_and_the_timing_tolerance_is_one_ppm_plus_a_nanosecond():
+    """Row 10 stamped 0.5 ms late: 'row 10 is 2.500 ms after the previous one at t = 0.018 s'. A step off by less
+    than 1e-6·T + 1 ns (3 ns at 2 ms) passes, by more is refused."""
+    q = at_home()
+    t = np.arange(40) * T
+    t[10:] += 0.5e-3
+    result = check_program(q, T, "smart_six", HOME, t=t)
+    assert result.violation == ("timing: row 10 is 2.500 ms after the previous one at t = 0.018 s, not the "
+                                "controller period 2 ms")
+    for late, passes in ((2.9e-9, True), (3.1e-9, False), (-3.1e-9, False)):
+        t = np.arange(40) * T
+        t[10:] += late
+        assert check_program(q, T, "smart_six", HOME, t=t).passed is passes, late
+
+
+def test_a_start_away_from_home_is_named_in_degrees_and_the_position_tolerance_is_the_quantum_plus_1e_12():
+    q = at_home()
+    q[:, 2] += 0.01  # 0.573°
+    assert check_program(q, T, "smart_six", HOME).violation == (
+        "start: joint_3 starts at 0.573°, not at home 0.000° (URDF convention); the program must start at home")
+    for offset, passes in ((1e-4 + 0.5e-12, True), (1e-4 + 3e-12, False)):
+        q = at_home()
+        q[:, 2] += offset
+        assert check_program(q, T, "smart_six", HOME, quantum=1e-4).passed is passes, offset
+
+
+def test_a_position_past_either_limit_is_named_with_that_limit_and_its_source(smart_six):
+    source = limit_policy(smart_six, False).limit("position", 0).source
+    above = HOME.copy()
+    above[0] = smart_six.q_max[0] + math.radians(0.1)
+    assert check_program(at_home(home=above), T, smart_six, above).violation == (
+        f"position: joint_1 at 170.100° passes its limit 170.000° at t = 0.000 s (URDF convention; {source})")
+    below = HOME.copy()
+    below[1] = smart_six.q_min[1] - math.radians(0.05)
+    assert check_program(at_home(home=below), T, smart_six, below).violation == (
+        f"position: joint_2 at -85.050° passes its limit -85.000° at t = 0.000 s (URDF convention; {source})")
+    # later in the run: the row where it passes, at its time; within the quantum it passes
+    edge = HOME.copy()
+    edge[0] = smart_six.q_max[0]
+    q = at_home(home=edge)
+    q[10:, 0] += 2e-8
+    assert check_program(q, T, smart_six, edge).violation.startswith("position: joint_1 at 170.000° passes its "
+                                                                     "limit 170.000° at t = 0.020 s")
+    q = at_home(home=edge) + [1e-6 - 1e-9, 0, 0, 0, 0, 0]
+    assert check_program(q, T, smart_six, q[0], quantum=1e-6).passed
+    q = at_home(home=edge) + [1e-6 + 5e-12, 0, 0, 0, 0, 0]
+    assert check_program(q, T, smart_six, q[0], quantum=1e-6).violation.startswith("position: joint_1")
+
+
+def test_a_jump_is_named_with_its_size_the_cycle_and_what_the_speed_limit_allows(smart_six):
+    """A step of joint 2 just above v_max·T + 2δ (and a change of speed as large) is a jump at the row it leaves;
+    just below it, the same step is refused for its acceleration (joint 2's estimate is hard), not as a jump."""
+    allowance = smart_six.v_max[1] * T
+    for factor, kind in ((1.0 + 1e-6, "continuity"), (1.0 - 1e-6, "acceleration")):
+        q = at_home()
+        q[20:, 1] += factor * allowance
+        result = check_program(q, T, smart_six, HOME)
+        assert result.violation.startswith(f"{kind}: joint_2"), result.violation
+        assert "at t = 0.038 s" in result.violation
+    q = at_home()
+    q[20:, 1] += math.radians(3.0)
+    assert check_program(q, T, smart_six, HOME).violation == (
+        "continuity: joint_2 jumps 3.000° in one 2 ms cycle at t = 0.038 s (its speed limit allows 0.320°)")
+    # with a stated resolution δ the allowance is v_max·T + 2δ
+    q = at_home()
+    q[20:, 1] += allowance + 1.5e-6
+    assert check_program(q, T, smart_six, HOME).violation.startswith("continuity")
+    assert not check_program(q, T, smart_six, HOME, quantum=1e-6).violation.startswith("continuity")
+
+
+def test_speed_over_its_limit_is_named_at_the_first_row_over_it_with_the_peaks_in_closed_form(smart_six):
+    """Joint 6 accelerates from rest at a = 10 rad/s² (half its estimate) from row 20: the central-difference
+    speed at row 20 + m is a·T·m = 0.02·m rad/s, first above the 9.5993 rad/s (550°/s) limit at m = 480
+    (9.6 rad/s = 550.04°/s); the peak speed is that of the last inner row, the peak acceleration a exactly
+    (a/2 at row 20), the closest approach to a limit that of the last row."""
+    rows, start, a, j = 520, 20, 10.0, 5
+    q = constant_acceleration(rows, j, start, a)
+    result = check_program(q, T, smart_six, HOME)
+    source = limit_policy(smart_six, False).limit("velocity", j).source
+    assert result.violation == (f"speed: joint_6 moves at 550.04°/s at t = {(start + 480) * T:.3f} s, over its "
+                                f"limit 550.00°/s ({source})")
+    peak = a * T * (rows - 2 - start)
+    assert result.peak_speed[j] == pytest.approx(peak, rel=1e-9)
+    assert result.speed_ratio[j] == pytest.approx(peak / smart_six.v_max[j], rel=1e-9)
+    assert result.peak_acceleration[j] == pytest.approx(a, rel=1e-6)
+    assert result.acceleration_ratio[j] == pytest.approx(a / smart_six.a_max[j], rel=1e-6)
+    assert result.peak_speed[:5] == (0.0,) * 5 and result.peak_acceleration[:5] == (0.0,) * 5
+    top = 0.5 * a * ((rows - 1 - start) * T) ** 2
+    assert result.min_position_margin[j] == pytest.approx(smart_six.q_max[j] - top, rel=1e-12)
+    expected_margin = np.minimum(HOME - smart_six.q_min, smart_six.q_max - HOME)
+    np.testing.assert_allclose(result.min_position_margin[:5], expected_margin[:5], rtol=1e-12)
+    assert result.duration == pytest.approx((rows - 1) * T, abs=1e-15)
+
+
+def test_the_speed_tolerance_is_the_quantum_per_period_plus_1e_9_of_the_limit(smart_six):
+    """Joint 6 accelerates from rest so that only its last inner row reaches the speed v (a·T·500 = v): v = v_max·
+    (1 + 0.5e-9) passes the speed check (the refusal is then the end away from home), v_max·(1 + 2e-9) is refused
+    for its speed; a stated quantum δ allows δ/T more."""
+    j, v_max, rows, start = 5, smart_six.v_max[5], 522, 20
+    for speed, quantum, passes in ((v_max * (1 + 0.5e-9), 0.0, True), (v_max * (1 + 2e-9), 0.0, False),
+                                   (v_max + 0.9e-6 / T, 1e-6, True), (v_max + 1.1e-6 / T, 1e-6, False)):
+        q = constant_acceleration(rows, j, start, speed / (T * (rows - 2 - start)))
+        result = check_program(q, T, smart_six, HOME, quantum=quantum)
+        assert result.peak_speed[j] == pytest.approx(speed, rel=1e-12)
+        assert result.violation.startswith("end" if passes else "speed"), (speed, quantum, result.violation)
+
+
+def test_an_acceleration_over_a_hard_estimate_is_refused_with_why_and_over_a_soft_one_only_warned(smart_six):
+    """Joint 1 (nothing published guards it: its estimate refuses) at 1.5·a_max from row 20: refused at row 21
+    (row 20 sees a/2) with 558.6°/s² against 372.4°/s²; joint 4 (payload moments published) at 1.5·a_max only
+    warned: its peak, the row where it peaks, the percentage of the estimate."""
+    policy = limit_policy(smart_six, False)
+    a = 1.5 * smart_six.a_max[0]  # 9.75 rad/s²
+    result = check_program(constant_acceleration(40, 0, 20, a), T, smart_six, HOME)
+    limit = policy.limit("acceleration", 0)
+    assert result.violation == (f"acceleration: joint_1 accelerates at 558.6°/s² at t = 0.042 s, over its limit "
+                                f"372.4°/s² ({limit.source}; {limit.reason})")
+    # joint 4: an acceleration growing by 1.25 rad/s² a row from row 20, so that its peak (row 38, 22.5 rad/s²,
+    # 150 % of the 15 rad/s² estimate) is one row
+    q = at_home(40)
+    for k in range(1, 39):
+        q[k + 1, 3] = 2 * q[k, 3] - q[k - 1, 3] + 1.25 * max(0, k - 20) * T**2
+    result = check_program(q, T, smart_six, HOME)
+    assert not result.violation.startswith("acceleration")  # it ends away from home: that is the refusal
+    limit = policy.limit("acceleration", 3)
+    assert result.warnings == (f"acceleration: joint_4 peaks at 1289.2°/s² at t = 0.076 s, 150 % of its estimated "
+                               f"limit 859.4°/s² ({limit.source}): a warning, not a refusal; {limit.reason}",)
+
+
+def test_an_end_away_from_home_and_an_end_in_motion_are_named_with_the_end_time(smart_six):
+    q = quintic_ramp(150, 2, 10, 110, 0.01)  # joint 3 up 0.573° and held: inside every limit
+    assert check_program(q, T, smart_six, HOME).violation == (
+        "end: joint_3 ends at 0.573°, not at home 0.000° at t = 0.298 s (URDF convention); the program must end "
+        "at home")
+    q = at_home()
+    q[-1, 4] += 0.5 * smart_six.a_max[4] * T**2  # 4e-5 rad in the last step: at rest still, not at home
+    result = check_program(q, T, smart_six, HOME)
+    assert result.violation == ("end: joint_5 ends at 90.002°, not at home 90.000° at t = 0.078 s (URDF "
+                                "convention); the program must end at home")
+    q = at_home()
+    q[-2, 4] += 1.5 * smart_six.a_max[4] * T**2  # one row out and back: ends at home, but moving
+    assert check_program(q, T, smart_six, HOME).violation == (
+        "end: joint_5 is still moving at the last row (t = 0.078 s); the program must end at rest")
+
+
+def test_a_start_in_motion_states_the_first_steps_speed(smart_six):
+    q = at_home()
+    q[1:, 3] += 1.5 * smart_six.a_max[3] * T**2  # 9e-5 rad in one step: 2.58°/s
+    assert check_program(q, T, smart_six, HOME, t=None).violation == (
+        "start: joint_4 is already moving at t = 0 s (2.58°/s); the program must start at rest")
+
+
+def test_at_the_same_time_timing_comes_before_the_start_before_a_position_limit(smart_six):
+    away = HOME.copy()
+    away[0] = smart_six.q_max[0] + 0.01  # past the limit, and not the home stated
+    q = at_home(home=away)
+    t = np.arange(40) * T
+    t[1:] += 1e-4
+    assert check_program(q, T, smart_six, HOME, t=t).violation.startswith("timing: row 1 ")
+    assert check_program(q, T, smart_six, HOME).violation.startswith("start: joint_1 starts at")
+    assert check_program(q, T, smart_six, away).violation.startswith("position: joint_1")
+
+
+# ---------------------------------------------------------------------------------------------- checked files
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"period": float("nan")}, "c4g program: period nan s is not a controller period (0.1 ms … 1 s)"),
+    ({"period": 0.9e-4}, "c4g program: period 9e-05 s is not a controller period (0.1 ms … 1 s)"),
+    ({"period": 1.1}, "c4g program: period 1.1 s is not a controller period (0.1 ms … 1 s)"),
+    ({"q": np.zeros((1, 6))}, "c4g program: expected at least two rows of 6 joint values, got shape (1, 6)"),
+    ({"q": np.zeros((5, 5))}, "c4g program: expected at least two rows of 6 joint values, got shape (5, 5)"),
+    ({"q": "nan at 3, 4"}, "c4g program: point 4, joint 5: nan is not a finite angle"),
+    ({"home": np.zeros(5)}, "c4g program: the stated home [0.0, 0.0, 0.0, 0.0, 0.0] is not six finite angles"),
+    ({"home": [0, 0, np.inf, 0, 0, 0]}, "c4g program: the stated home [0.0, 0.0, inf, 0.0, 0.0, 0.0] is not six "
+                                        "finite angles"),
+    ({"t": "nan at 7"}, "c4g program: point 8: the time stamps are not one finite value per point"),
+    ({"t": np.arange(9) * T}, "c4g program: point 0: the time stamps are not one finite value per point"),
+    ({"quantum": 0.01}, "c4g program: the stated resolution 0.01 rad is not a resolution"),
+    ({"quantum": -1e-9}, "c4g program: the stated resolution -1e-09 rad is not a resolution"),
+])
+def test_a_program_file_with_a_broken_field_is_refused_naming_it(change, message):
+    q, t = at_home(10), np.arange(10) * T
+    fields = {"period": T, "q": q, "home": HOME, "quantum": 0.0, "t": t}
+    fields.update(change)
+    if isinstance(fields["q"], str):
+        fields["q"] = q.copy()
+        fields["q"][3, 4] = np.nan
+    if isinstance(fields["t"], str):
+        fields["t"] = t.copy()
+        fields["t"][7] = np.nan
+    program = ProgramFile("c4g", "smart_six", fields["period"], fields["q"], np.asarray(fields["home"], float),
+                          quantum=fields["quantum"], t=fields["t"])
+    with pytest.raises(InputError) as info:
+        check_file(program)
+    assert str(info.value) == message
+
+
+def test_program_file_edges_of_period_and_resolution_are_accepted():
+    for period in (1e-4, 1.0):
+        assert finite_program(ProgramFile("c4g", "smart_six", period, at_home(3), HOME)).period == period
+    assert check_file(ProgramFile("c4g", "smart_six", T, at_home(10), HOME, quantum=0.0099)).passed
+
+
+# ---------------------------------------------------------------------------------------------- decimation
+
+
+def test_the_period_factor_is_a_whole_multiple_within_one_ppb_or_refused_naming_both_periods():
+    from pipeline.programs.decimate import coarsest_factor, period_factor
+
+    assert period_factor(0.002, 0.008, "ur") == 4
+    assert period_factor(0.008, 0.008, "ur") == 1
+    assert period_factor(0.002 * (1 + 0.5e-9), 0.008, "ur") == 4  # 4e-12 s off: within 1e-9 of 8 ms
+    for period in (0.002 * (1 + 2e-9), 0.003, 0.01, 0.02):  # 1.6e-11 s off; not a divisor; coarser (factor 1, 0)
+        with pytest.raises(InputError) as info:
+            period_factor(period, 0.008, "--format ur (ur10)")
+        assert str(info.value) == (f"--format ur (ur10): the controller takes 8 ms cycles, the run's controller "
+                                   f"period {period * 1e3:g} ms does not divide it; rerun with clik.period = 0.008 "
+                                   "or a divisor of it (e.g. 0.002)")
+    assert coarsest_factor(0.002, 0.01) == 5
+    assert coarsest_factor(0.002, 0.006) == 3  # 0.006 / 0.002 = 2.9999999999999996 in floating point
+    assert coarsest_factor(0.002, 0.0099) == 4
+    assert coarsest_factor(0.002, 0.001) == 1  # never below one
+
+
+def _cubic_program(rows: int, replay_start: int):
+    """A bare program: joint 2 follows q = 40·t³ (s) throughout, the replay from ``replay_start`` to 10 rows before
+    the end, approach before it and retreat after."""
+    from pipeline.programs.program import Program, ProgramPhase
+
+    t = np.arange(rows) * T
+    q = np.zeros((rows, 6))
+    q[:, 1] = 40.0 * t**3
+    phases = (ProgramPhase("approach", 0, replay_start), ProgramPhase("replay", replay_start, rows - 10),
+              ProgramPhase("retreat", rows - 10, rows))
+    return Program(robot="ur10", joint_names=tuple(f"j{i}" for i in range(1, 7)), period=T, q=q, home=q[0],
+                   phases=phases, source="q", fade=0.0, replay_offset=replay_start * T, run_name="cubic",
+                   predicted=q + 1.0, predicted_source="hand", replay_start_speed=0.0, replay_end_speed=0.0)
+
+
+@pytest.mark.parametrize(("rows", "replay_start"), [(101, 12), (103, 13), (100, 16)])
+def test_decimated_rows_phases_and_deviation_against_the_rows_picked_by_hand(rows, replay_start):
+    """k = 4: ``before`` = (−replay_start) mod 4 rows of home ahead so that the replay's first row is kept, rows
+    of the last pose behind so that the last one is; every kept row j is the full row 4j − before (clipped to the
+    ends), in the phase that holds that row; the deviation is the largest |full − np.interp of the kept rows|
+    (a cubic: largest in the last interval), named with its joint and time; the stated figures and line agree."""
+    from pipeline.programs.decimate import decimate_program
+
+    full = _cubic_program(rows, replay_start)
+    k = 4
+    result = decimate_program(full, k)
+    program = result.program
+    before = (-replay_start) % k
+    source = np.arange(program.n) * k - before
+    np.testing.assert_array_equal(program.q, full.q[np.clip(source, 0, rows - 1)])
+    np.testing.assert_array_equal(program.predicted, full.predicted[np.clip(source, 0, rows - 1)])
+    assert (program.n - 1) * k - before >= rows - 1 > (program.n - 2) * k - before  # ends on the last full row
+    assert program.period == pytest.approx(k * T, rel=1e-15)
+    for phase in full.phases:
+        held = np.flatnonzero((np.clip(source, 0, rows - 1) >= phase.start) & (np.clip(source, 0, rows - 1)
+                                                                              < phase.stop))
+        assert (program.phase(phase.name).start, program.phase(phase.name).stop) == (held[0], held[-1] + 1)
+    replay_row = program.phase("replay").start
+    assert source[replay_row] == replay_start
+    assert program.replay_offset == pytest.approx(replay_row * k * T, rel=1e-15)
+    # the deviation, by np.interp between the kept rows at their full-row positions
+    padded_t = (np.arange(-before, (program.n - 1) * k - before + 1)) * T
+    padded = full.q[np.clip(np.arange(-before, (program.n - 1) * k - before + 1), 0, rows - 1), 1]
+    miss = np.abs(np.interp(padded_t, source * T, program.q[:, 1]) - padded)
+    at = int(np.argmax(miss))
+    assert result.max_deviation == pytest.approx(miss[at], rel=1e-9)
+    assert result.deviation_joint == "j2"
+    assert result.deviation_time == pytest.approx(at * T, abs=1e-12)  # program time of the decimated program
+    assert result.to_dict() == {"from_period_s": T, "period_s": program.period, "factor": 4, "rows": program.n,
+                                "max_deviation_deg": pytest.approx(math.degrees(miss[at]), rel=1e-9),
+                                "max_deviation_joint": "j2", "max_deviation_at_s": pytest.approx(at * T, abs=1e-12)}
+    assert result.line() == (f"decimated 2 ms → 8 ms (one cycle in 4 kept, {program.n} rows); straight lines "
+                             f"between the kept rows leave the full program by up to {math.degrees(miss[at]):.4f}° "
+                             f"(j2 at t = {at * T:.3f} s)")
+
+
+def test_a_factor_of_one_is_the_program_itself_and_a_factor_below_one_or_a_single_row_is_refused():
+    import dataclasses
+
+    from pipeline.programs.decimate import decimate_program
+
+    full = _cubic_program(41, 8)
+    same = decimate_program(full, 1)
+    assert same.program is full and same.factor == 1 and same.source_period == T
+    assert (same.max_deviation, same.deviation_joint, same.deviation_time) == (0.0, "j1", 0.0)
+    with pytest.raises(ValueError, match=r"^factor must be ≥ 1, got 0$"):
+        decimate_program(full, 0)
+    single = dataclasses.replace(full, q=full.q[:1], predicted=full.predicted[:1],
+                                 phases=(full.phases[0].__class__("replay", 0, 1),))
+    with pytest.raises(InputError) as info:
+        decimate_program(single, 4)
+    assert str(info.value) == "program: 1 rows are too few to keep every 4th; lengthen the dwell"
+
+
+# ---------------------------------------------------------------------------------------------- odometer
+
+
+def _smoothstep(tau):
+    tau = np.clip(tau, 0.0, 1.0)
+    return 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+
+
+@pytest.fixture(scope="module")
+def odometer_program():
+    """A 1 s SMART SiX replay whose train speed rises 20 → 21 m/s, built into a program (fade 0.3 s, dwell 0.2 s)."""
+    import dataclasses
+
+    from pipeline.programs.program import ProgramParams, build_program
+    from pipeline.programs.rundir import RunData
+
+    robot = load_robot("smart_six")
+    t = np.arange(501) * T
+    q = robot.neutral_q + 0.04 * np.sin(2 * np.pi * 0.5 * t[:, None] + np.array([0.3, 1.1, 2.0, 0.7, 1.5, 0.2]))
+    run = RunData(robot="smart_six", t=t, period=T, command=q, source="q", speed=20.0 + t, name="ramp")
+    program = build_program(run, ProgramParams(fade=0.3, dwell=0.2), predict=False)
+    wheels = dataclasses.replace(run, wheel_speed=np.column_stack([(20.0 + t) / r for r in (0.45, 0.44, 0.43, 0.42)])
+                                 * 1.01, wheel_radii=(0.45, 0.44, 0.43, 0.42))
+    return run, wheels, program
+
+
+def test_wheel_speed_is_the_train_speed_over_the_radius_faded_like_the_motion_and_integrated_by_trapezoids(
+        odometer_program):
+    from pipeline.programs.odometer import OdometerParams, odometer_signals
+
+    run, _, program = odometer_program
+    signals = odometer_signals(program, run, OdometerParams(wheel_radius=0.5, axles=("a", "b")))
+    expected = np.zeros(program.n)
+    replay, head, tail = program.phase("replay"), program.phase("fade-in"), program.phase("fade-out")
+    assert head.stop - head.start == 150 == tail.stop - tail.start
+    expected[replay.start : replay.stop] = 20.0 + run.t
+    expected[head.start : head.stop] = 20.0 * _smoothstep(np.arange(150) / 150)
+    expected[tail.start : tail.stop] = 21.0 * _smoothstep(1.0 - np.arange(1, 151) / 150)
+    np.testing.assert_allclose(signals.train_speed, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(signals.t, np.arange(program.n) * T)
+    assert signals.axles == ("a", "b") and signals.wheel_speed.shape == (program.n, 2)
+    np.testing.assert_allclose(signals.wheel_speed, np.column_stack([expected / 0.5] * 2), rtol=1e-12, atol=1e-12)
+    angle = [0.0]
+    for k in range(1, program.n):
+        angle.append(angle[-1] + 0.5 * (expected[k] + expected[k - 1]) / 0.5 * T)
+    np.testing.assert_allclose(signals.wheel_angle[:, 1], angle, rtol=1e-10, atol=1e-12)
+    assert not signals.slip.any() and signals.slip.shape == (program.n, 2)
+    assert signals.radius_summary == 0.5 == signals.wheel_radius and signals.wheel_radii is None
+    assert signals.slip_source.startswith("zero: the run carries no per-axle wheel streams")
+
+
+def test_per_axle_wheel_streams_give_four_axles_with_their_own_radii_and_slip(odometer_program):
+    from pipeline.programs.odometer import OdometerParams, odometer_signals
+
+    _, wheels, program = odometer_program
+    signals = odometer_signals(program, wheels)
+    assert signals.axles == ("axle_1", "axle_2", "axle_3", "axle_4")
+    assert signals.radius_summary == [0.45, 0.44, 0.43, 0.42] and signals.wheel_radius == 0.45
+    replay = program.phase("replay")
+    speed = 20.0 + wheels.t
+    np.testing.assert_allclose(signals.wheel_speed[replay.start : replay.stop, 2], 1.01 * speed / 0.43, rtol=1e-12)
+    np.testing.assert_allclose(signals.slip[replay.start : replay.stop], 0.01 * np.column_stack([speed] * 4),
+                               rtol=1e-9)
+    assert signals.slip_source.startswith("per-axle wheel streams of the run (odometry.csv)")
+    # other axles asked for: the streams are not used
+    chosen = odometer_signals(program, wheels, OdometerParams(axles=("axle_9",)))
+    assert chosen.axles == ("axle_9",) and chosen.wheel_radii is None and not chosen.slip.any()
+
+
+def test_odometer_refusals_name_what_is_missing(odometer_program):
+    import dataclasses
+
+    from pipeline.errors import ParameterError
+    from pipeline.paramtypes import validate
+    from pipeline.programs.odometer import OdometerParams, odometer_signals
+
+    run, _, program = odometer_program
+    with pytest.raises(InputError) as info:
+        odometer_signals(program, dataclasses.replace(run, speed=None))
+    assert str(info.value) == ("odometer: the run's scenario has no speed profile (a CSV recording); odometer "
+                               "signals need a built-in scenario")
+    shorter = dataclasses.replace(run, t=run.t[:-1], command=run.command[:-1], speed=run.speed[:-1])
+    with pytest.raises(InputError, match=r"^odometer: the program was not built from this run \(replay length "
+                       r"differs\)$"):
+        odometer_signals(program, shorter)
+    assert validate(OdometerParams, {"wheel_radius": 1.0}).wheel_radius == 1.0
+    for radius in (0.1, 1.01):
+        with pytest.raises(ParameterError, match="wheel_radius"):
+            validate(OdometerParams, {"wheel_radius": radius})
+    assert OdometerParams().wheel_radius == 0.46  # half the 920 mm UIC wheel
