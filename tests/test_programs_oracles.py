@@ -441,3 +441,120 @@ def test_odometer_refusals_name_what_is_missing(odometer_program):
         with pytest.raises(ParameterError, match="wheel_radius"):
             validate(OdometerParams, {"wheel_radius": radius})
     assert OdometerParams().wheel_radius == 0.46  # half the 920 mm UIC wheel
+
+
+# ---------------------------------------------------------------------------------------------- program header
+
+SMART_SIX_SIGN = [-1.0, 1.0, -1.0, -1.0, 1.0, -1.0]  # DESIGN.md: controller = diag(−1, 1, −1, −1, 1, −1)·q + offset
+SMART_SIX_OFFSET_DEG = [0.0, 0.0, -90.0, 0.0, 0.0, 0.0]
+
+
+def test_program_metadata_states_the_program_in_the_controller_convention_by_hand(odometer_program):
+    import io
+    import json
+
+    from pipeline import __version__
+    from pipeline.kinematics.conventions import joint_convention
+    from pipeline.programs.header import program_metadata, write_header
+
+    _, _, program = odometer_program
+    fields = program_metadata(program, "c4g", joint_convention("smart_six"), 9, "deg")
+    sign, offset = np.array(SMART_SIX_SIGN), np.array(SMART_SIX_OFFSET_DEG)
+    assert fields["format"] == "c4g" and fields["software"] == f"washout-workbench {__version__}"
+    assert fields["robot"] == "smart_six" and fields["joints"] == [f"joint_{j}" for j in range(1, 7)]
+    assert fields["sign"] == SMART_SIX_SIGN and fields["offset_deg"] == pytest.approx(SMART_SIX_OFFSET_DEG)
+    assert fields["convention"] == "controller = sign * urdf + offset"
+    assert (fields["unit"], fields["decimals"], fields["period_s"]) == ("deg", 9, T)
+    assert fields["rows"] == program.n and fields["duration_s"] == pytest.approx((program.n - 1) * T, rel=1e-15)
+    np.testing.assert_allclose(fields["home_deg"], sign * np.degrees(program.home) + offset, atol=1e-12)
+    np.testing.assert_allclose(fields["start_pose_deg"], sign * np.degrees(program.q[0]) + offset, atol=1e-12)
+    assert fields["replayed_columns"] == "q_<joint>" and fields["run"] == "ramp"
+    assert fields["fade_s"] == pytest.approx(0.3) and fields["replay_offset_s"] == program.phase("replay").start * T
+    assert fields["phases"] == {p.name: [p.start, p.stop] for p in program.phases}
+    assert list(fields["phases"]) == ["approach", "dwell", "fade-in", "replay", "fade-out", "dwell-end", "retreat"]
+    assert fields["payload"]["mass_kg"] == program.payload.mass and len(fields["payload"]["inertia_kg_m2"]) == 6
+    handle = io.StringIO()
+    assert write_header(handle, "a title", {"a": 1, "b": [1.5, "x"]}) == 3
+    assert handle.getvalue() == '# a title\n# a: 1\n# b: [1.5, "x"]\n'
+    assert json.loads(handle.getvalue().splitlines()[2].partition(": ")[2]) == [1.5, "x"]
+
+
+HEADER = ("# hand-written program\n# format: \"c4g\"\n# robot: \"smart_six\"\n# period_s: 0.002\n"
+          "# sign: [-1, 1, -1, -1, 1, -1]\n# offset_deg: [0, 0, -90, 0, 0, 0]\n# home_deg: [0, 0, -90, 0, 90, 0]\n"
+          "# decimals: 3\n")
+
+
+def _rows(count: int, columns: int, separator: str) -> list[str]:
+    return [separator.join(["0.000", "0.000", "-90.000", "0.000", "90.000", "0.000", "0.000"][:columns])
+            for _ in range(count)]
+
+
+def test_a_bad_value_in_a_text_program_is_named_by_its_line_in_the_file_and_its_column(tmp_path):
+    """The line counted here in the file itself: header lines, then (ur) the column-name line, then rows."""
+    from pipeline.programs import c4g, ur
+
+    lines = HEADER.splitlines() + _rows(6, 6, " ")
+    lines[len(HEADER.splitlines()) + 3] = "0.000 0.000 nan 0.000 90.000 0.000"
+    path = tmp_path / "p.c4g"
+    path.write_text("\n".join(lines) + "\n")
+    number = next(i for i, line in enumerate(path.read_text().splitlines()) if "nan" in line) + 1
+    with pytest.raises(InputError) as info:
+        c4g.read(path)
+    assert str(info.value) == (f"{path}: line {number}, column 'axis_3': nan is not a finite number (or empty); "
+                               "re-export the file")
+    header = HEADER.replace('"c4g"', '"ur"')
+    lines = header.splitlines() + ["t,q1,q2,q3,q4,q5,q6"] + [f"{k * T:.3f}," + r for k, r in
+                                                              enumerate(_rows(6, 6, ","))]
+    lines[-2] = lines[-2].replace(",90.000", ",inf")
+    path = tmp_path / "p.csv"
+    path.write_text("\n".join(lines) + "\n")
+    number = next(i for i, line in enumerate(path.read_text().splitlines()) if "inf" in line) + 1
+    with pytest.raises(InputError) as info:
+        ur.read(path)
+    assert str(info.value) == (f"{path}: line {number}, column 'q5': inf is not a finite number (or empty); "
+                               "re-export the file")
+    path.write_text(header + "t,q1,q2,q3,q4,q5\n" + "\n".join(_rows(3, 6, ",")) + "\n")
+    with pytest.raises(InputError, match=r"p\.csv: expected t and 6 joint columns, got 6 columns$"):
+        ur.read(path)
+
+
+def test_a_text_program_with_one_row_too_many_rows_or_words_for_numbers_is_refused(tmp_path, monkeypatch):
+    import pipeline.limits
+    from pipeline.programs import c4g
+
+    path = tmp_path / "p.c4g"
+    path.write_text(HEADER + "\n".join(_rows(1, 6, " ")) + "\n")
+    with pytest.raises(InputError) as info:
+        c4g.read(path)
+    assert str(info.value) == (f"{path}: 1 program rows after the header; a program needs at least two — re-export "
+                               "it")
+    path.write_text(HEADER + "\n".join(_rows(4, 6, " ")) + "\n")
+    monkeypatch.setattr(pipeline.limits, "MAX_CONTROLLER_STEPS", 3)
+    with pytest.raises(InputError) as info:
+        c4g.read(path)
+    assert str(info.value) == f"{path}: 4 rows, above the budget of 3 controller steps"
+    monkeypatch.setattr(pipeline.limits, "MAX_CONTROLLER_STEPS", 4)
+    assert c4g.read(path).q.shape == (4, 6)
+    path.write_text(HEADER + "0 0 -90 0 90 0\n0 zero -90 0 90 0\n")
+    with pytest.raises(InputError, match=r"p\.c4g: rows are not numbers \(.{1,90}\)$"):
+        c4g.read(path)
+
+
+def test_header_reading_stops_at_200_lines_and_names_the_first_byte_that_is_not_utf8(tmp_path):
+    from pipeline.programs.header import checked_fields, convention_from_fields, excerpt_line, read_header_lines
+
+    path = tmp_path / "p.c4g"
+    path.write_text("# x: 1\n" * 250 + "0 0 0 0 0 0\n")
+    assert len(read_header_lines(str(path))) == 200
+    path.write_text("# x: 1\n# y: 2\n0 0 0 0 0 0\n")
+    assert read_header_lines(str(path)) == ["# x: 1", "# y: 2"]
+    path.write_bytes(b"# title\n# robot: \xff\n")
+    with pytest.raises(InputError) as info:
+        read_header_lines(str(path))
+    assert str(info.value) == f"{path}: byte 17 of the header is not UTF-8 text; is this an exported program?"
+    with pytest.raises(InputError, match=r"^p: the program's header is not a table of fields; re-export the file$"):
+        checked_fields([1, 2], "p")
+    with pytest.raises(InputError, match=r"^program header: sign/offset_deg unreadable \("):
+        convention_from_fields({"robot": "smart_six", "sign": ["a"] * 6, "offset_deg": [0] * 6})
+    assert excerpt_line("") == "''" and excerpt_line("first\nsecond") == "'first'"
+    assert excerpt_line("x" * 100) == repr("x" * 80) + "…"

@@ -183,8 +183,9 @@ def read_text_program(path: str, delimiter: str, names: list[str] | None = None)
     if bad is not None:
         row, column = bad
         line = skip + row + 1 + (0 if names else 1)
-        raise InputError(f"{path}: line {line}, column {table.schema.names[column]!r}: {rows[row, column]!r} is "
-                         "not a finite number (or empty); re-export the file")
+        value = float(rows[row, column])  # not numpy's repr: 'nan', not 'np.float64(nan)'
+        raise InputError(f"{path}: line {line}, column {table.schema.names[column]!r}: {value!r} is not a finite "
+                         "number (or empty); re-export the file")
     fields["column_names"] = table.schema.names
     return fields, rows
 
