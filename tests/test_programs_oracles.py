@@ -169,11 +169,11 @@ def test_an_acceleration_over_a_hard_estimate_is_refused_with_why_and_over_a_sof
     limit = policy.limit("acceleration", 0)
     assert result.violation == (f"acceleration: joint_1 accelerates at 558.6°/s² at t = 0.042 s, over its limit "
                                 f"372.4°/s² ({limit.source}; {limit.reason})")
-    # joint 4: an acceleration growing by 1.25 rad/s² a row from row 20, so that its peak (row 38, 22.5 rad/s²,
-    # 150 % of the 15 rad/s² estimate) is one row
+    # joint 4: a deceleration growing by 1.25 rad/s² a row from row 20, so that its peak (row 38, −22.5 rad/s²,
+    # 150 % of the 15 rad/s² estimate) is one row, of the magnitude
     q = at_home(40)
     for k in range(1, 39):
-        q[k + 1, 3] = 2 * q[k, 3] - q[k - 1, 3] + 1.25 * max(0, k - 20) * T**2
+        q[k + 1, 3] = 2 * q[k, 3] - q[k - 1, 3] - 1.25 * max(0, k - 20) * T**2
     result = check_program(q, T, smart_six, HOME)
     assert not result.violation.startswith("acceleration")  # it ends away from home: that is the refusal
     limit = policy.limit("acceleration", 3)
@@ -204,7 +204,7 @@ def test_a_start_in_motion_states_the_first_steps_speed(smart_six):
         "start: joint_4 is already moving at t = 0 s (2.58°/s); the program must start at rest")
 
 
-def test_at_the_same_time_timing_comes_before_the_start_before_a_position_limit(smart_six):
+def test_at_the_same_time_timing_comes_before_the_start_before_a_position_limit_before_a_jump(smart_six):
     away = HOME.copy()
     away[0] = smart_six.q_max[0] + 0.01  # past the limit, and not the home stated
     q = at_home(home=away)
@@ -213,6 +213,14 @@ def test_at_the_same_time_timing_comes_before_the_start_before_a_position_limit(
     assert check_program(q, T, smart_six, HOME, t=t).violation.startswith("timing: row 1 ")
     assert check_program(q, T, smart_six, HOME).violation.startswith("start: joint_1 starts at")
     assert check_program(q, T, smart_six, away).violation.startswith("position: joint_1")
+    # at the limit, 1 nrad past it at row 10 and a 3° jump from there: both at t = 0.020 s, the position first
+    edge = HOME.copy()
+    edge[0] = smart_six.q_max[0]
+    q = at_home(home=edge)
+    q[10, 0] += 1e-9
+    q[11:, 0] -= math.radians(3.0)
+    assert check_program(q, T, smart_six, edge).violation.startswith("position: joint_1 at 170.000° passes its "
+                                                                     "limit 170.000° at t = 0.020 s")
 
 
 # ---------------------------------------------------------------------------------------------- checked files
@@ -558,3 +566,103 @@ def test_header_reading_stops_at_200_lines_and_names_the_first_byte_that_is_not_
         convention_from_fields({"robot": "smart_six", "sign": ["a"] * 6, "offset_deg": [0] * 6})
     assert excerpt_line("") == "''" and excerpt_line("first\nsecond") == "'first'"
     assert excerpt_line("x" * 100) == repr("x" * 80) + "…"
+
+
+# ---------------------------------------------------------------------------------------------- run folders
+
+JOINTS = [f"joint_{j}" for j in range(1, 7)]
+
+
+def _run_folder(folder, rows: int = 5, report_changes: dict | None = None, joints_text: str | None = None,
+                extra: dict | None = None):
+    """report.json and joints.csv written by hand: t at 2 ms, q_<joint> = 0.01·row·(joint number)."""
+    import json
+
+    folder.mkdir(parents=True, exist_ok=True)
+    report = {"robot": {"name": "smart_six", "joint_names": JOINTS},
+              "params": {"clik": {"period": T}, "scenario": {"name": "my-recording"}}}
+    report.update(report_changes or {})
+    (folder / "report.json").write_text(json.dumps(report))
+    if joints_text is None:
+        header = "t," + ",".join(f"q_{n}" for n in JOINTS)
+        body = [f"{k * T:.3f}," + ",".join(f"{0.01 * k * (j + 1):.6f}" for j in range(6)) for k in range(rows)]
+        joints_text = "\n".join([header, *body]) + "\n"
+    (folder / "joints.csv").write_text(joints_text)
+    for name, text in (extra or {}).items():
+        (folder / name).write_text(text)
+    return folder
+
+
+def test_a_run_folder_written_by_hand_is_read_with_its_columns_and_refused_piece_by_piece(tmp_path):
+    from pipeline.programs.rundir import load_run, run_header
+
+    run = load_run(_run_folder(tmp_path / "run"), with_speed=True)
+    assert (run.robot, run.period, run.source, run.name, run.n) == ("smart_six", T, "q", "run", 5)
+    np.testing.assert_allclose(run.command, 0.01 * np.outer(np.arange(5), np.arange(1, 7)), atol=1e-12)
+    assert run.speed is None and run.wheel_speed is None and run.payload is None and run.strict_limits is False
+    assert run.predicted is None and run.reference_imu is None and run.predicted_imu_source == ""
+    np.testing.assert_array_equal(run.ideal, run.command)
+
+    def refused(folder, message):
+        with pytest.raises(InputError) as info:
+            load_run(folder)
+        assert str(info.value) == message.format(folder=folder)
+
+    refused(tmp_path / "none", "--run: {folder} is not a folder; give the folder written by `workbench run --out DIR`")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused(empty, "--run: {folder}/report.json not found; give the folder written by `workbench run --out DIR`")
+    refused(_run_folder(tmp_path / "a", report_changes={"params": {"clik": {}}}),
+            "--run: {folder}/report.json is not a workbench report ('period'); rerun `workbench run`")
+    five = {"robot": {"name": "smart_six", "joint_names": JOINTS[:5]}}
+    refused(_run_folder(tmp_path / "b", report_changes=five),
+            "--run: report.json names 5 joints; a robot program needs 6")
+    assert run_header(tmp_path / "b", need_joints=False).joint_names == tuple(JOINTS[:5])
+    for period in (0.0, -T, float("nan")):
+        folder = _run_folder(tmp_path / f"p{period}", report_changes={
+            "params": {"clik": {"period": period}, "scenario": {"name": "x"}}})
+        refused(folder, f"--run: report.json params.clik.period {period!r} s must be positive; rerun `workbench run`")
+    no_t = "x," + ",".join(f"q_{n}" for n in JOINTS) + "\n" + "0,0,0,0,0,0,0\n" * 3
+    refused(_run_folder(tmp_path / "c", joints_text=no_t), "run: joints.csv has no column t; rerun `workbench run`")
+    no_q = "t," + ",".join(f"q_{n}" for n in JOINTS[:5]) + ",cmd_joint_6\n" + "0,0,0,0,0,0,0\n" * 3
+    refused(_run_folder(tmp_path / "d", joints_text=no_q),
+            f"run: joints.csv lacks q_<joint> columns for {', '.join(JOINTS)}; rerun `workbench run`")
+    text = (tmp_path / "run" / "joints.csv").read_text().replace("0.040000,", ",", 1)
+    refused(_run_folder(tmp_path / "e", joints_text=text),
+            "run: joints.csv column q_joint_4 has empty or non-finite values; rerun `workbench run`")
+    text = (tmp_path / "run" / "joints.csv").read_text().replace("0.006,", "0.0061,", 1)
+    refused(_run_folder(tmp_path / "f", joints_text=text),
+            "run: joints.csv t is not uniform at the controller period 0.002 s; rerun `workbench run`")
+    text = (tmp_path / "run" / "joints.csv").read_text().replace("0.006,", "0.006000002,", 1)  # within 1 ppm + 1 ns
+    assert load_run(_run_folder(tmp_path / "g", joints_text=text)).n == 5
+
+
+def test_a_run_folder_with_commands_odometry_imu_and_payload_is_read_with_each(tmp_path):
+    import json
+
+    from pipeline.programs.rundir import load_run, table_path
+
+    header = "t," + ",".join(f"q_{n}" for n in JOINTS) + "," + ",".join(f"cmd_{n}" for n in JOINTS)
+    body = [f"{k * T:.3f}," + ",".join(["0.1"] * 6) + "," + ",".join(["0.2"] * 6) for k in range(4)]
+    odometry = "t,speed,omega_1,omega_2\n" + "".join(f"{k * T:.3f},{10 + k},{20 + k},{21 + k}\n" for k in range(4))
+    imu = "t," + ",".join(f"ref_{c}" for c in ("fx", "fy", "fz", "wx", "wy", "wz")) + "\n" + "0,0,0,9.8,0,0,0\n" * 3
+    folder = _run_folder(tmp_path / "run", joints_text="\n".join([header, *body]) + "\n", report_changes={
+        "params": {"clik": {"period": T}, "scenario": {"name": "x"}, "robot": {"strict_limits": True},
+                   "rig": {"payload": {"mass": 1.25}}},
+        "odometry": {"wheel_diameters_m": [0.9, 0.88]}}, extra={"odometry.csv": odometry, "imu.csv": imu})
+    run = load_run(folder, with_speed=True)
+    assert run.source == "cmd" and run.strict_limits is True and run.payload.mass == 1.25
+    np.testing.assert_array_equal(run.command, np.full((4, 6), 0.2))
+    np.testing.assert_array_equal(run.ideal, np.full((4, 6), 0.1))
+    np.testing.assert_array_equal(run.speed, [10, 11, 12, 13])
+    np.testing.assert_array_equal(run.wheel_speed, [[20, 21], [21, 22], [22, 23], [23, 24]])
+    assert run.wheel_radii == (0.45, 0.44)
+    assert run.reference_imu is None  # an imu table of another length is left out
+    # table_path: the file report.json names when it is here, else the Parquet, else the CSV
+    (folder / "other.csv").write_text("t\n")
+    assert table_path(folder, "joints", {"files": {"joints": "/elsewhere/other.csv"}}) == folder / "other.csv"
+    assert table_path(folder, "joints", {"files": {"joints": "missing.csv"}}) == folder / "joints.csv"
+    assert table_path(folder, "joints", {"files": {"joints": "report.json"}}) == folder / "joints.csv"
+    (folder / "joints.parquet").write_bytes(b"")
+    assert table_path(folder, "joints") == folder / "joints.parquet"
+    assert json.loads((folder / "report.json").read_text())["odometry"]["wheel_diameters_m"] == [0.9, 0.88]
