@@ -666,3 +666,150 @@ def test_a_run_folder_with_commands_odometry_imu_and_payload_is_read_with_each(t
     (folder / "joints.parquet").write_bytes(b"")
     assert table_path(folder, "joints") == folder / "joints.parquet"
     assert json.loads((folder / "report.json").read_text())["odometry"]["wheel_diameters_m"] == [0.9, 0.88]
+
+
+# ---------------------------------------------------------------------------------------------- formats, moves
+
+
+def test_c4g_refuses_another_robot_or_period_naming_them():
+    from pipeline.programs import c4g
+
+    c4g.check_run("smart_six", 0.002 + 0.5e-12)
+    with pytest.raises(InputError) as info:
+        c4g.check_run("ur10", 0.002)
+    assert str(info.value) == ("--format c4g: the C4G Open stream is for the Comau SMART SiX, this run is on ur10; "
+                               "use --format ur, ros2 or rosbag2")
+    with pytest.raises(InputError) as info:
+        c4g.check_run("smart_six", 0.004)
+    assert str(info.value) == ("--format c4g: C4G Open runs at a 2 ms cycle, the run's controller period is 4 ms; "
+                               "rerun with clik.period = 0.002")
+    with pytest.raises(InputError, match="period is 2.00001 ms"):
+        c4g.check_run("smart_six", 0.00200001)
+
+
+def _goal(points: list[str]) -> str:
+    header = ('# goal\n# format: "ros2"\n# robot: "ur10"\n# period_s: 0.01\n# sign: [1, 1, 1, 1, 1, 1]\n'
+              '# offset_deg: [0, 0, 0, 0, 0, 0]\n# home_deg: [0, 0, 0, 0, 0, 0]\n# decimals: 6\n')
+    return (header + "trajectory:\n  joint_names: [a, b, c, d, e, f]\n  points:\n" + "".join(points)
+            + "goal_time_tolerance: {sec: 0, nanosec: 500000000}\n")
+
+
+def _point(k: int, position: str = "0.5") -> str:
+    return (f"  - {{positions: [{position}, 0, 0, 0, 0, 0], velocities: [0, 0, 0, 0, 0, 0], time_from_start: "
+            f"{{sec: {k // 100}, nanosec: {(k % 100) * 10_000_000}}}}}\n")
+
+
+def test_a_ros2_goal_written_by_hand_is_read_with_its_times_and_refused_where_it_is_broken(tmp_path):
+    from pipeline.programs import ros2
+
+    path = tmp_path / "goal.yaml"
+    path.write_text(_goal([_point(k) for k in (0, 1, 150)]))
+    goal = ros2.read(path)
+    np.testing.assert_allclose(goal.t, [0.0, 0.01, 1.5], atol=1e-15)
+    assert goal.quantum == pytest.approx(1e-6) and goal.period == 0.01 and goal.robot == "ur10"
+    np.testing.assert_array_equal(goal.q[:, 0], [0.5] * 3)
+
+    def refused(text: str | bytes, message: str) -> None:
+        if isinstance(text, bytes):
+            path.write_bytes(text)
+        else:
+            path.write_text(text)
+        with pytest.raises(InputError) as info:
+            ros2.read(path)
+        assert str(info.value) == f"{path}: {message}"
+
+    good = _goal([_point(0), _point(1)])
+    refused(good.replace("  points:\n", "  pts:\n"),
+            "no trajectory.points / goal_time_tolerance; not a FollowJointTrajectory goal")
+    refused(good.replace("goal_time_tolerance", "tolerance"),
+            "no trajectory.points / goal_time_tolerance; not a FollowJointTrajectory goal")
+    refused(_goal([_point(0), _point(1, "half")]), "a trajectory point is not in the layout the workbench writes")
+    refused(_goal([_point(0)]), "trajectory points must have 6 positions, 6 velocities and a time each (two at least)")
+    refused(_goal([_point(0), _point(1, "0.5, 0.1")]),
+            "trajectory points must have 6 positions, 6 velocities and a time each (two at least)")
+    text = _goal([_point(0), _point(1), _point(2, "nan")])
+    line = next(i for i, row in enumerate(text.splitlines()) if "[nan," in row) + 1
+    refused(text, f"line {line}, field 'positions': nan is not a finite number; re-export the goal")
+    raw = _goal([_point(k) for k in range(400)]).encode()  # 50 kB: the header reader's buffer ends before the byte
+    at = raw.rindex(b"positions")
+    refused(raw[:at] + b"\xff" + raw[at + 1:], f"byte {at} is not UTF-8 text; not a FollowJointTrajectory goal")
+
+
+def test_a_move_from_or_to_a_pose_outside_the_limits_is_refused_naming_the_joint_and_a_null_move_is_one_row():
+    from pipeline.errors import RobotError
+    from pipeline.programs.moves import rest_to_rest
+
+    robot = load_robot("smart_six")
+    outside = HOME.copy()
+    outside[1] = math.radians(160.0)  # joint 2: −85° … 155°
+    with pytest.raises(RobotError) as info:
+        rest_to_rest(robot, HOME, outside, T, 0.5, 0.5, 0.1)
+    assert str(info.value) == ("move: the goal pose has joint_2 at 160.00°, outside its limits [-85.0°, 155.0°] "
+                               "(URDF convention)")
+    with pytest.raises(RobotError, match=r"^move: the start pose has joint_2 at 160\.00°"):
+        rest_to_rest(robot, outside, HOME, T, 0.5, 0.5, 0.1)
+    same = rest_to_rest(robot, HOME, HOME + 0.5e-12, T, 0.5, 0.5, 0.1)
+    assert same.shape == (1, 6)
+    np.testing.assert_array_equal(same[0], HOME)
+
+
+def test_a_home_or_replay_outside_the_limits_is_refused_naming_the_joint(odometer_program):
+    import dataclasses
+
+    from pipeline.errors import ParameterError, RobotError
+    from pipeline.programs.program import ProgramParams, build_program, resolve_home
+
+    robot = load_robot("smart_six")
+    for home in ((0, 0, -90, 0, 90), (0, 0, -90, 0, float("nan"), 0)):
+        with pytest.raises(ParameterError) as info:
+            resolve_home(robot, home)
+        assert str(info.value) == "--home: give six finite joint angles in degrees, e.g. --home 0,0,-90,0,90,0"
+    with pytest.raises(ParameterError) as info:
+        resolve_home(robot, (0, 0, -90, 0, 140, 0))  # axis 5 at 140° (controller = URDF for axis 5)
+    assert str(info.value) == ("--home: joint_5 at 140.00° (URDF) is outside its limits [-130.0°, 130.0°]; choose a "
+                               "home inside them")
+    np.testing.assert_allclose(resolve_home(robot, (0, 0, -90, 0, 90, 0)), HOME, atol=1e-15)
+    run, _, program = odometer_program
+    for label, row in (("first", 0), ("last", -1)):
+        command = np.array(run.command)
+        command[row, 1] = math.radians(156.0)
+        with pytest.raises(RobotError) as info:
+            build_program(dataclasses.replace(run, command=command), ProgramParams(fade=0.3, dwell=0.2))
+        assert str(info.value) == f"run: the replay's {label} sample has joint_2 outside its limits"
+    # a replay that ends 0.01° inside joint 2's upper limit moving up at 0.2 rad/s: the fade-out runs on by about
+    # v·F/2 = 0.03 rad (1.72°, fades.py's docstring), past the limit
+    command = np.array(run.command)
+    command[:, 1] = robot.q_max[1] - math.radians(0.01) - 0.2 * (run.t[-1] - run.t)
+    with pytest.raises(ParameterError) as info:
+        build_program(dataclasses.replace(run, command=command), ProgramParams(fade=0.3, dwell=0.2))
+    message = str(info.value)
+    assert message.startswith("--fade: the fade-out ends with joint_2 outside its limits (")
+    assert message.endswith("° URDF); use a shorter fade")
+    assert float(message.split("(")[1].split("°")[0]) == pytest.approx(155.0 - 0.01 + math.degrees(0.03), abs=0.05)
+    with pytest.raises(KeyError):
+        program.phase("no-such-phase")
+    mask = program.phase_mask("dwell", "dwell-end")
+    assert mask.sum() == 2 * 100 and mask[program.phase("dwell").start] and not mask[program.phase("replay").start]
+
+
+def test_urdf_joint_transforms_by_hand_and_a_malformed_origin_is_refused():
+    from scipy.spatial.transform import Rotation
+
+    from pipeline.programs.urdftf import moving_transforms, urdf_joints
+
+    text = """<robot name="r">
+      <joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>
+        <origin xyz="1 2 3" rpy="0 0 1.5707963267948966"/><axis xyz="2 0 0"/></joint>
+      <joint name="turn" type="revolute"><parent link="b"/><child link="c"/></joint>
+      <transmission name="t"><joint name="slide"/></transmission>
+    </robot>"""
+    slide, turn = urdf_joints(text)
+    assert slide.axis == (1.0, 0.0, 0.0) and turn.axis == (1.0, 0.0, 0.0) and turn.xyz == (0.0, 0.0, 0.0)
+    pose = moving_transforms(slide, np.array([0.0, 0.5]))
+    np.testing.assert_allclose(pose[:, :3], [[1, 2, 3], [1, 2.5, 3]], atol=1e-12)  # x of the child along parent y
+    np.testing.assert_allclose(pose[1, 3:], Rotation.from_euler("z", 90, degrees=True).as_quat(), atol=1e-12)
+    spin = moving_transforms(turn, np.array([0.3]))
+    np.testing.assert_allclose(spin[0, 3:], Rotation.from_rotvec([0.3, 0, 0]).as_quat(), atol=1e-12)
+    with pytest.raises(ValueError, match=r"^URDF: expected three numbers, got '1 2'$"):
+        urdf_joints('<robot><joint name="j" type="fixed"><parent link="a"/><child link="b"/>'
+                    '<origin xyz="1 2"/></joint></robot>')
