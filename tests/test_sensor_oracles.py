@@ -362,3 +362,89 @@ def test_simulated_sensor_outputs_compare_by_identity_and_hash():
     np.testing.assert_array_equal(first.specific_force, second.specific_force)
     assert first == first and first != second
     assert len({first: 1, second: 2}) == 2
+
+
+# ---------------------------------------------------------------------------------------------- issue 22, round 3
+
+
+def test_datasheet_presets_hold_the_datasheet_figures_in_si_units_by_hand():
+    """The module's table, converted here: 1 g = 9.80665 m/s², 1° = π/180 rad, 1 µg = 1e-6 g, 1 °/h = 1/3600 °/s;
+    the ASM330LHH's output LSB is its full scale over 2¹⁵ (16 bits), the MTi's none; mti-g-700 is mti-g-710."""
+    from pipeline.sensor.datasheets import PRESETS, sensor_model_preset
+
+    g, deg = 9.80665, math.pi / 180.0
+    mti, st = PRESETS["mti-g-710"], PRESETS["asm330lhh"]
+    expected = [
+        (mti, "accel", {"noise_density": 60e-6 * g, "bias_instability": 15e-6 * g, "range": 20 * g}),
+        (mti, "gyro", {"noise_density": 0.01 * deg, "bias_instability": 10 * deg / 3600, "range": 450 * deg}),
+        (st, "accel", {"noise_density": 60e-6 * g, "range": 4 * g, "scale_factor_error": 0.01}),
+        (st, "gyro", {"noise_density": 5e-3 * deg, "range": 250 * deg, "scale_factor_error": 0.01}),
+    ]
+    for sheet, sensor, figures in expected:
+        spec = getattr(sheet, sensor)
+        for key in ("noise_density", "bias_instability", "random_walk", "range", "bias", "scale_factor_error",
+                    "cross_axis"):
+            value = getattr(spec, key)
+            if key in figures:
+                assert value == pytest.approx(figures[key], rel=1e-12), (sheet.name, sensor, key)
+            else:
+                assert value is None, (sheet.name, sensor, key)
+    assert PRESETS["mti-g-700"] is mti
+    assert mti.sources["accel.noise_density"].startswith("60 µg/√Hz") and "Movella MTi-300" in mti.source
+    assert st.sources["gyro.range"].startswith("±250 dps") and "ESTIMATE" in st.sources["gyro.noise_density"]
+    model = sensor_model_preset("asm330lhh")
+    assert model.accel.lsb == pytest.approx(4 * g / 32768, rel=1e-12)
+    assert model.gyro.lsb == pytest.approx(250 * deg / 32768, rel=1e-12)
+    assert (model.seed, model.output_rate) == (0, None)
+
+
+def test_error_model_noise_processes_have_their_stated_statistics():
+    """200 000 samples at 100 Hz of a still input, one process at a time, each read back by its own statistic:
+    white noise of density N has a per-sample σ of N·√rate; the random walk K has increments of σ K·√dt; the
+    Gauss–Markov bias of bias instability B has a steady-state σ of 0.664·B / 0.6174 and a lag-one correlation
+    exp(−dt/T_c) (T_c = 0.05 s: 5 samples, so about 20 000 independent ones; the estimates hold to ~1 %)."""
+    from pipeline.sensor.errormodel import SensorModelParams, TriadErrorParams, simulate_sensor
+
+    rate, n = 100.0, 200_000
+    t = np.arange(n) / rate
+    still = np.zeros((n, 6))
+    for triad, check in (
+        (TriadErrorParams(noise_density=2e-3), lambda y: np.std(y) / (2e-3 * math.sqrt(rate))),
+        (TriadErrorParams(random_walk=3e-3), lambda y: np.std(np.diff(y)) / (3e-3 * math.sqrt(1.0 / rate))),
+        (TriadErrorParams(bias_instability=1e-3, bias_correlation_time=0.05),
+         lambda y: np.std(y) / (0.664 * 1e-3 / 0.6174)),
+    ):
+        sim = simulate_sensor(t, still, SensorModelParams(enabled=True, seed=3, gyro=triad))
+        assert np.all(sim.specific_force == 0.0)  # the other triad has no errors
+        for axis in range(3):
+            assert check(sim.angular_rate[:, axis]) == pytest.approx(1.0, abs=0.02), (triad, axis)
+    sim = simulate_sensor(t, still, SensorModelParams(enabled=True, seed=3, gyro=TriadErrorParams(
+        bias_instability=1e-3, bias_correlation_time=0.05)))
+    y = sim.angular_rate[:, 0]
+    lag_one = np.corrcoef(y[1:], y[:-1])[0, 1]
+    assert lag_one == pytest.approx(math.exp(-0.01 / 0.05), abs=0.01)
+
+
+def test_the_sensor_samples_at_its_own_rate_from_the_first_grid_time_and_holds_onto_the_grid():
+    """A 1 kHz grid from 64 s, sampled at 300 Hz: floor(span·300 + 1e-9) + 1 samples from t₀ every 1/300 s; the
+    ideal ramp f = t is read at the sample times by linear interpolation; on the grid each value is the latest
+    sample's (zero-order hold); sample times given explicitly set the rate from their median step."""
+    from pipeline.sensor.errormodel import SensorModelParams, simulate_on_grid, simulate_sensor
+
+    t = 64.0 + np.arange(1001) / 1000.0
+    ideal = np.column_stack([t, 2 * t, 3 * t, np.zeros((t.size, 3))])
+    model = SensorModelParams(enabled=True, output_rate=300.0)
+    sim = simulate_sensor(t, ideal, model)
+    assert sim.t.size == 301 and sim.sample_rate == 300.0
+    np.testing.assert_allclose(sim.t, 64.0 + np.arange(301) / 300.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.specific_force, np.column_stack([sim.t, 2 * sim.t, 3 * sim.t]), atol=1e-9)
+    held = simulate_on_grid(t, ideal, model)
+    latest = np.floor((t - 64.0) * 300.0 + 1e-6).astype(int)
+    np.testing.assert_allclose(held[:, 0], sim.t[latest], atol=1e-9)
+    given = 64.0 + np.array([0.0, 0.004, 0.008, 0.0125, 0.016])
+    explicit = simulate_sensor(t, ideal, model, sample_times=given)
+    assert explicit.sample_rate == pytest.approx(250.0) and np.array_equal(explicit.t, given)
+    grid = np.arange(1001) / 1000.0  # from 0: the sensor's own times are the grid's, nothing interpolated
+    same = simulate_sensor(grid, 3 * ideal, SensorModelParams(enabled=True))
+    assert same.sample_rate == 1000.0 and np.array_equal(same.t, grid)
+    np.testing.assert_array_equal(same.specific_force, 3 * ideal[:, :3])
