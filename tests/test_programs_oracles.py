@@ -813,3 +813,75 @@ def test_urdf_joint_transforms_by_hand_and_a_malformed_origin_is_refused():
     with pytest.raises(ValueError, match=r"^URDF: expected three numbers, got '1 2'$"):
         urdf_joints('<robot><joint name="j" type="fixed"><parent link="a"/><child link="b"/>'
                     '<origin xyz="1 2"/></joint></robot>')
+
+
+# ---------------------------------------------------------------------------------------------- summaries
+
+
+def test_summary_lines_of_a_summary_written_by_hand():
+    """Every line of the terminal summary from a summary dict written here (not one the code built)."""
+    from pipeline.programs.export import summary_lines
+
+    joint = {"peak_speed_ratio": 0.4567, "peak_acceleration_ratio": 0.1234}
+    summary = {
+        "robot": "ur10", "run": "braking", "duration_s": 12.3456, "period_s": 0.008, "controller": "UR CB3",
+        "replayed": "q_<joint>: the CLIK solution", "phases_s": {"approach": 1.5, "replay": 10.0},
+        "fade_s": 2.0, "replay_start_speed_rad_s": math.radians(1.5), "replay_end_speed_rad_s": math.radians(0.25),
+        "home_controller_deg": [0.0, -90.0, 90.5, -90.0, -90.0, 0.0],
+        "decimation": {"text": "decimated 2 ms → 8 ms"},
+        "servoj": {"lookahead_s": 0.1, "gain": 300.0, "from": "the rig section"},
+        "odometer": {"axles": ["axle_1", "axle_2"], "wheel_radius_m": 0.46, "slip": "zero"},
+        "check": {"passed": False, "violation": "speed: j1 too fast", "warnings": ["acceleration: j2 high"],
+                  "joints": {"j1": joint}},
+        "torque": {"payload_mass_kg": 0.4, "limits": "UR: published", "joints": {
+            "j1": {"peak_nm": 12.345, "at_s": 3.21, "limit_nm": 330.0, "percent_of_limit": 3.7409,
+                   "payload_moment_nm": 0.5, "payload_moment_limit_nm": "not published"},
+            "j5": {"peak_nm": 1.0, "at_s": 0.0, "limit_nm": "not published", "percent_of_limit": None,
+                   "payload_moment_nm": 0.25, "payload_moment_limit_nm": 11.7}}},
+    }
+    assert summary_lines(summary) == [
+        "ur10 program of run 'braking': 12.346 s at 8 ms (UR CB3)",
+        "replays q_<joint>: the CLIK solution",
+        "phases: approach 1.500 s, replay 10.000 s",
+        "fade-in/out 2 s each (replay starts at up to 1.50°/s, ends at up to 0.25°/s)",
+        "home (controller convention): 0.000°, -90.000°, 90.500°, -90.000°, -90.000°, 0.000°",
+        "decimated 2 ms → 8 ms",
+        "servoJ lookahead 0.1 s, gain 300.0 (the rig section)",
+        "odometer: axles axle_1, axle_2, wheel radius 0.46 m; slip zero",
+        "check: FAIL: speed: j1 too fast",
+        "  warning: acceleration: j2 high",
+        "  j1: peak speed 45.7 % of limit, peak acceleration 12.3 %",
+        "torque (RNEA, 0.4 kg payload; limits: UR: published):",
+        "  j1: peak 12.35 N·m at 3.210 s, 3.7 % of 330 N·m",
+        "  j5: peak 1.00 N·m at 0.000 s, limit not published; payload moment 0.25 N·m of the allowable 11.7 N·m",
+    ]
+    passing = {**summary, "check": {**summary["check"], "passed": True, "warnings": []}}
+    for key in ("decimation", "servoj", "odometer"):
+        del passing[key]
+    lines = summary_lines(passing)
+    assert len(lines) == 10 and lines[5] == "check: PASS"
+
+
+def test_the_summary_of_a_program_states_its_phases_home_and_torque_limits(odometer_program):
+    """Phase lengths (stop − start)·T, the home in the Comau convention by hand, SMART SiX joint torque limits not
+    published and its wrist's allowable payload moments 11.7/11.7/5.8 N·m (Comau manual, checker docstring)."""
+    from pipeline.programs.export import make_program
+    from pipeline.programs.program import ProgramParams
+
+    run, _, _ = odometer_program
+    program, summary, check = make_program(run, ProgramParams(fade=0.3, dwell=0.2), "c4g")
+    assert summary["phases_s"] == {p.name: round((p.stop - p.start) * T, 6) for p in program.phases}
+    assert summary["phases_s"]["dwell"] == 0.2 and summary["phases_s"]["replay"] == 1.002
+    assert summary["home_controller_deg"] == pytest.approx([0.0, 0.0, -90.0, 0.0, 90.0, 0.0], abs=1e-9)
+    assert summary["replayed"] == "q_<joint>: the CLIK solution (the run has no rig command)"
+    assert (summary["format"], summary["run"], summary["period_s"]) == ("c4g", "ramp", T)
+    assert summary["duration_s"] == pytest.approx((program.n - 1) * T, rel=1e-12)
+    assert summary["replay_offset_s"] == program.phase("replay").start * T
+    torque = summary["torque"]
+    assert torque["limits"] == "joint torque limits not published"
+    assert [j["limit_nm"] for j in torque["joints"].values()] == ["not published"] * 6
+    assert [j["percent_of_limit"] for j in torque["joints"].values()] == [None] * 6
+    assert [j["payload_moment_limit_nm"] for j in torque["joints"].values()] == ["not published"] * 3 + [11.7, 11.7,
+                                                                                                      5.8]
+    assert [j["peak_nm"] for j in torque["joints"].values()] == list(check.peak_torque)
+    assert check.passed and summary["check"]["passed"] is True
