@@ -448,3 +448,59 @@ def test_the_sensor_samples_at_its_own_rate_from_the_first_grid_time_and_holds_o
     same = simulate_sensor(grid, 3 * ideal, SensorModelParams(enabled=True))
     assert same.sample_rate == 1000.0 and np.array_equal(same.t, grid)
     np.testing.assert_array_equal(same.specific_force, 3 * ideal[:, :3])
+
+
+def test_report_plot_places_points_ticks_labels_and_bands_by_the_frame_arithmetic():
+    """620 × 240 px with margins 64/12/22/36: frame 544 × 182 px from (64, 22). Linear axes: x over its range, y
+    over its range padded by 5 % of it on both sides; log axes: decades; 5 grid lines per axis; labels to 3
+    significant digits; a shaded interval as a band clipped to the frame (at least 0.5 px wide); a dashed series."""
+    import re
+
+    from pipeline.sensor.report import _svg_plot
+
+    x = np.arange(11.0)
+    svg = _svg_plot([(x, 2 * x, "a", "#111:")], title="T", xlabel="X", ylabel="Y", shade=[(2.0, 3.0), (9.0, 50.0),
+                                                                                       (4.0, 4.0)])
+    points = np.array([[float(v) for v in p.split(",")] for p in re.findall(r'points="([^"]+)"', svg)[0].split()])
+    np.testing.assert_allclose(points[:, 0], np.round(64 + x / 10 * 544, 1), atol=1e-9)
+    np.testing.assert_allclose(points[:, 1], np.round(22 + 182 - (2 * x + 1) / 22 * 182, 1), atol=1e-9)
+    assert 'stroke="#111" stroke-width="1.2" stroke-dasharray="5,4"' in svg
+    assert '<text x="64" y="14" font-weight="bold">T</text>' in svg
+    assert '<text x="336.0" y="236" text-anchor="middle">X</text>' in svg
+    assert 'transform="rotate(-90 12 113.0)">Y</text>' in svg
+    grid_x = [float(v) for v in re.findall(r'<line x1="([^"]+)" y1="22" x2="[^"]+" y2="204"', svg)]
+    assert grid_x == [64.0, 200.0, 336.0, 472.0, 608.0]
+    labels_x = re.findall(r'y="217" text-anchor="middle">([^<]+)</text>', svg)
+    assert labels_x == ["0", "2.5", "5", "7.5", "10"]
+    labels_y = re.findall(r'text-anchor="end">([^<]+)</text>', svg)
+    assert labels_y == ["-1", "4.5", "10", "15.5", "21"]
+    grid_y = [float(v) for v in re.findall(r'<line x1="64" y1="([^"]+)" x2="608"', svg)]
+    assert grid_y == [204.0, 158.5, 113.0, 67.5, 22.0]
+    bands = [(float(a), float(b)) for a, b in re.findall(r'<rect x="([^"]+)" y="22" width="([^"]+)" height="182" '
+                                                          r'fill="#fde2c4"/>', svg)]
+    assert bands == [(172.8, 54.4), (553.6, 54.4), (281.6, 0.5)]
+    log = _svg_plot([(np.array([1.0, 10.0, 100.0]), np.array([1e-3, 1e-2, 1e-1]), "b", "#222")], title="", xlabel="",
+                    ylabel="", logx=True, logy=True)
+    points = [[float(v) for v in p.split(",")] for p in re.findall(r'points="([^"]+)"', log)[0].split()]
+    assert [p[0] for p in points] == [64.0, 336.0, 608.0]
+    assert [p[1] for p in points] == [round(22 + 182 - 0.1 / 2.2 * 182, 1), 113.0, round(22 + 0.1 / 2.2 * 182, 1)]
+    assert re.findall(r'y="217" text-anchor="middle">([^<]+)</text>', log) == ["1", "3.16", "10", "31.6", "100"]
+    flat = _svg_plot([(np.array([5.0, 5.0]), np.array([3.0, 3.0]), "c", "#333")], title="", xlabel="", ylabel="")
+    assert re.findall(r'y="217" text-anchor="middle">([^<]+)</text>', flat) == ["5", "5.25", "5.5", "5.75", "6"]
+    assert re.findall(r'text-anchor="end">([^<]+)</text>', flat) == ["2.45", "2.73", "3", "3.27", "3.55"]
+
+
+def test_report_numbers_and_long_series_are_formatted_and_thinned_as_stated():
+    from pipeline.sensor.report import MAX_POINTS, _decimate, _fmt, _table
+
+    assert (_fmt(0.0123456), _fmt(0.0123456, 5), _fmt(2.5, 3, 1000.0)) == ("0.0123", "0.012346", "2.5e+03")
+    assert _fmt(None) == "—" and _fmt(float("inf")) == "—" and _fmt(float("nan")) == "—"
+    assert _fmt("not <identifiable>") == "<span class='na'>not &lt;identifiable&gt;</span>"
+    assert _table(["a<b", "c"], [["1", "2"]]) == ("<table><tr><th>a&lt;b</th><th>c</th></tr><tr><td>1</td><td>2</td>"
+                                                  "</tr></table>")
+    x = np.arange(4 * MAX_POINTS + 3.0)
+    thin_x, thin_y = _decimate(x, -x)
+    np.testing.assert_array_equal(thin_x, x[::4])
+    np.testing.assert_array_equal(thin_y, -x[::4])
+    short = np.arange(MAX_POINTS - 1.0)
+    assert _decimate(short)[0].size == MAX_POINTS - 1
