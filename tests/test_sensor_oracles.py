@@ -441,7 +441,7 @@ def test_the_sensor_samples_at_its_own_rate_from_the_first_grid_time_and_holds_o
     held = simulate_on_grid(t, ideal, model)
     latest = np.floor((t - 64.0) * 300.0 + 1e-6).astype(int)
     np.testing.assert_allclose(held[:, 0], sim.t[latest], atol=1e-9)
-    given = 64.0 + np.array([0.0, 0.004, 0.008, 0.0125, 0.016])
+    given = 64.0 + np.array([0.0, 0.004, 0.008, 0.012, 0.0165, 0.021])  # median step 4 ms, mean 4.2 ms
     explicit = simulate_sensor(t, ideal, model, sample_times=given)
     assert explicit.sample_rate == pytest.approx(250.0) and np.array_equal(explicit.t, given)
     grid = np.arange(1001) / 1000.0  # from 0: the sensor's own times are the grid's, nothing interpolated
