@@ -885,3 +885,42 @@ def test_the_summary_of_a_program_states_its_phases_home_and_torque_limits(odome
                                                                                                       5.8]
     assert [j["peak_nm"] for j in torque["joints"].values()] == list(check.peak_torque)
     assert check.passed and summary["check"]["passed"] is True
+
+
+# ---------------------------------------------------------------------------------------------- ros2 goal sender
+
+
+def test_the_goal_sender_refuses_each_broken_goal_in_one_line_and_states_what_it_would_send(tmp_path, capsys):
+    from pipeline.programs import ros2_send_goal as sender
+
+    path = tmp_path / "goal.yaml"
+    good = [_point(k) for k in (0, 1, 2, 3, 4, 150)]
+    path.write_text(_goal(good))
+    header, names, points = sender.read_goal(str(path))
+    assert header["robot"] == "ur10" and header["decimals"] == 6 and names == ["a", "b", "c", "d", "e", "f"]
+    assert [p[2] for p in points] == [0, 10_000_000, 20_000_000, 30_000_000, 40_000_000, 1_500_000_000]
+    assert points[0] == ([0.5, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0] * 6, 0)
+    # 50 Hz: a point every 20 ms (less 20 µs for the stamps' rounding) and the last one
+    assert [p[2] for p in sender.read_goal(str(path), 50.0)[2]] == [0, 20_000_000, 40_000_000, 1_500_000_000]
+    assert [p[2] for p in sender.read_goal(str(path), 1.0)[2]] == [0, 1_500_000_000]
+    assert sender.message_bytes(points) == 6 * (48 + 48 + 8 + 16)
+    assert sender.main([str(path), "--dry-run"]) == 0
+    assert capsys.readouterr().out == "6 points over 1.500 s, ~0.00 MB as one message, robot ur10\n"
+
+    def refused(text: str, message: str, rate: float | None = None) -> None:
+        path.write_text(text)
+        with pytest.raises(sender.GoalError) as info:
+            sender.read_goal(str(path), rate)
+        assert str(info.value) == message.format(path=path)
+
+    refused(_goal(good).replace('# robot: "ur10"', "# robot: {ur10"), "{path}: header field 'robot' is not readable")
+    refused(_goal([_point(0), _point(1, "0.5, 0.1")]), "{path}: a trajectory point is not in the layout the workbench "
+                                                       "writes")
+    refused(_goal([_point(0), _point(1, "inf")]), "{path}: a trajectory point holds a non-finite value")
+    refused(_goal([_point(0)]), "{path}: no joint_names or fewer than two points; is this a workbench ros2 goal?")
+    refused(_goal(good).replace("  joint_names: [a, b, c, d, e, f]", "  joint_names: [a, b, c, d, e]"),
+            "{path}: no joint_names or fewer than two points; is this a workbench ros2 goal?")
+    for rate in (0.0, -5.0, float("nan")):
+        refused(_goal(good), f"--rate: {rate} Hz is not a rate", rate)
+    assert sender.main([str(tmp_path / "missing.yaml"), "--dry-run"]) == 2
+    assert capsys.readouterr().err.startswith("error: [Errno 2] No such file or directory")
