@@ -504,3 +504,61 @@ def test_report_numbers_and_long_series_are_formatted_and_thinned_as_stated():
     np.testing.assert_array_equal(thin_y, -x[::4])
     short = np.arange(MAX_POINTS - 1.0)
     assert _decimate(short)[0].size == MAX_POINTS - 1
+
+
+def _triad(sensor, bias, bias_se, matrix, matrix_se, peak, residual_density):
+    from pipeline.sensor.estimation import TriadErrors
+
+    return TriadErrors(sensor, np.array(bias, float), np.array(bias_se, float), np.array(matrix, float),
+                       np.array(matrix_se, float), np.zeros(3), np.zeros((4, 3)), np.array(residual_density, float),
+                       np.zeros(2), np.zeros((2, 3)), np.array(peak, float))
+
+
+def test_the_verdict_judges_each_figure_against_the_datasheet_only_where_the_run_identifies_it():
+    """Hand-made estimates and Allan terms against a hand-made datasheet: the check list written out figure by
+    figure — Allan density where the curve gives one, else the residual spectrum's; |bias| and |scale error| with
+    their 1σ, not judged where the standard error is infinite; the peak against 0.999 × the range; the largest
+    identifiable cross-axis term, naming how many of the six are not identifiable."""
+    from pipeline.sensor.allan import NoiseTerms
+    from pipeline.sensor.analysis import Check, _judge
+    from pipeline.sensor.datasheets import Datasheet, TriadSpec
+    from pipeline.sensor.estimation import ErrorEstimate
+
+    inf = np.inf
+    matrix = np.eye(3) + np.array([[0.004, 0.002, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    matrix_se = np.array([[1e-4, 1e-4, inf], [inf, 1e-4, inf], [inf, inf, inf]])
+    accel = _triad("accel", [0.01, -0.002, 0.0], [1e-4, 1e-4, inf], matrix, matrix_se, [10.0, 50.0, 5.0],
+                   [1e-3, 2e-3, 3e-3])
+    gyro = _triad("gyro", [1e-3, 0, 0], [inf] * 3, np.eye(3), np.full((3, 3), inf), [1, 1, 1], [1e-4] * 3)
+    errors = ErrorEstimate(np.eye(3), accel, gyro, 3)
+    noise = {"accel": (NoiseTerms(5e-4, 2e-4, 12.34, None), NoiseTerms(None, None, None, 3e-5),
+                       NoiseTerms(None, None, None, None))}
+    sheet = Datasheet(name="s", accel=TriadSpec(noise_density=6e-4, bias_instability=1.5e-4, range=40.0, bias=0.005,
+                                                scale_factor_error=0.01, cross_axis=0.001, random_walk=1e-5))
+    a, d, r, n = "m/s²", "m/s²/√Hz", "m/s²/s/√Hz", "not identifiable from this run"
+    assert _judge(errors, noise, sheet) == (
+        Check("accel.noise_density.x", 5e-4, 6e-4, d, True, "Allan"),
+        Check("accel.bias_instability.x", 2e-4, 1.5e-4, a, False, "Allan floor at τ = 12.3 s"),
+        Check("accel.bias.x", 0.01, 0.005, a, False, "± 0.0001 (1σ)"),
+        Check("accel.scale_factor_error.x", pytest.approx(0.004), 0.01, "", True, "± 0.0001 (1σ)"),
+        Check("accel.peak.x", 10.0, pytest.approx(39.96), a, True, "largest |reading| against the range"),
+        Check("accel.noise_density.y", 2e-3, 6e-4, d, False, "residual spectrum"),
+        Check("accel.random_walk.y", 3e-5, 1e-5, r, False, ""),
+        Check("accel.bias.y", 0.002, 0.005, a, True, "± 0.0001 (1σ)"),
+        Check("accel.scale_factor_error.y", 0.0, 0.01, "", True, "± 0.0001 (1σ)"),
+        Check("accel.peak.y", 50.0, pytest.approx(39.96), a, False, "largest |reading| against the range"),
+        Check("accel.noise_density.z", 3e-3, 6e-4, d, False, "residual spectrum"),
+        Check("accel.bias.z", 0.0, 0.005, a, None, f"± inf (1σ); {n}"),
+        Check("accel.scale_factor_error.z", 0.0, 0.01, "", None, f"± inf (1σ); {n}"),
+        Check("accel.peak.z", 5.0, pytest.approx(39.96), a, True, "largest |reading| against the range"),
+        Check("accel.cross_axis.max", 0.002, 0.001, "rad", False,
+              "over the identifiable terms; 5 of 6 not identifiable from this run"),
+        *(check for axis in "xyz" for check in (
+            Check(f"gyro.noise_density.{axis}", 1e-4, None, "rad/s/√Hz", None, "residual spectrum"),
+            Check(f"gyro.bias.{axis}", 1e-3 if axis == "x" else 0.0, None, "rad/s", None, f"± inf (1σ); {n}"),
+            Check(f"gyro.scale_factor_error.{axis}", 0.0, None, "", None, f"± inf (1σ); {n}"))),
+        Check("gyro.cross_axis.max", 0.0, None, "rad", None, n),
+    )
+    no_sheet = _judge(errors, noise, None)
+    assert all(c.limit is None and c.passed is None for c in no_sheet)
+    assert not any(c.figure.startswith("accel.peak") for c in no_sheet)  # no range, no peak check
