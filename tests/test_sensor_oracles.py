@@ -562,3 +562,134 @@ def test_the_verdict_judges_each_figure_against_the_datasheet_only_where_the_run
     no_sheet = _judge(errors, noise, None)
     assert all(c.limit is None and c.passed is None for c in no_sheet)
     assert not any(c.figure.startswith("accel.peak") for c in no_sheet)  # no range, no peak check
+
+
+# ---------------------------------------------------------------------------------------------- MT Manager exports
+
+
+def _mt(rows: int = 150, rate_line: str | None = "// Update Rate: 100.0Hz", columns=("PacketCounter", "SampleTimeFine"),
+        step_ticks: int = 100, change=None) -> str:
+    """An MT Manager text export written here: two '//' lines and a blank one, the header row (file line 4), rows
+    from file line 5: counter k, ticks 1000 + k·step, gravity on z, a small rate."""
+    lines = ["// Start Time: 2026-12-13 10:00:00"] + ([rate_line] if rate_line else ["// Note: none"]) + [""]
+    lines.append("\t".join([*columns, "Acc_X", "Acc_Y", "Acc_Z", "Gyr_X", "Gyr_Y", "Gyr_Z"]))
+    for k in range(rows):
+        cells = {"PacketCounter": str(k), "SampleTimeFine": str(1000 + k * step_ticks)}
+        row = [cells.get(c, "0") for c in columns] + ["0.01", "0.02", "9.81", "0.001", "0.0", "0.002"]
+        lines.append("\t".join(row))
+    if change is not None:
+        change(lines)
+    return "\n".join(lines) + "\n"
+
+
+def _refused(tmp_path, text: str, message: str) -> None:
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import load_recording
+
+    path = tmp_path / "mt.txt"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_recording(path, "xsens")
+    assert str(info.value) == message
+
+
+def _cell(lines: list[str], line: int, column: int, value: str) -> None:
+    """Replace the cell of file line ``line`` (1-based), column ``column``."""
+    cells = lines[line - 1].split("\t")
+    cells[column] = value
+    lines[line - 1] = "\t".join(cells)
+
+
+def test_an_mt_manager_export_is_refused_with_the_file_line_and_column_of_each_problem(tmp_path):
+    _refused(tmp_path, _mt(columns=("PacketCounter", "SampleTimeFine", "Acc_X")),
+             "mt.txt: line 4, header: duplicated Acc_X; re-export the file")
+    for rate in ("0.5", "200000", "fast"):
+        _refused(tmp_path, _mt(rate_line=f"// Update Rate: {rate}Hz"),
+                 f"mt.txt: '// Update Rate: '{rate}'Hz' is not a usable rate (an IMU export runs at 1–100000 Hz); fix "
+                 "the header")
+    _refused(tmp_path, _mt(rate_line=None, columns=("PacketCounter",)),
+             "mt.txt: no time base — neither a SampleTimeFine column nor a PacketCounter column with a '// Update "
+             "Rate: …Hz' line; export SampleTimeFine from MT Manager")
+    _refused(tmp_path, _mt(rate_line=None, change=lambda lines: _cell(lines, 40, 1, "")),
+             "mt.txt: line 40, column 'SampleTimeFine' is empty or NaN (1 of 150 rows) and there is no PacketCounter "
+             "column with a '// Update Rate: …Hz' line to fall back on; export SampleTimeFine, or PacketCounter with "
+             "the Update Rate")
+    _refused(tmp_path, _mt(rows=99), "mt.txt: 99 data rows, at least 100 are needed; record longer")
+    _refused(tmp_path, _mt(change=lambda lines: _cell(lines, 30, 1, "1300.5")),
+             "mt.txt: line 30, column 'SampleTimeFine': 1300.5 is not a 10 kHz tick count; re-export the file")
+    _refused(tmp_path, _mt(change=lambda lines: _cell(lines, 30, 3, "9,81")),
+             "mt.txt: line 30, column 'Acc_Y': '9,81' is not a number; export with '.' as the decimal separator")
+    _refused(tmp_path, _mt(change=lambda lines: _cell(lines, 31, 4, "inf")),
+             "mt.txt: line 31, column 'Acc_Z' is 'inf'; NaN and infinite values are not allowed — remove the row")
+    _refused(tmp_path, _mt(change=lambda lines: lines.__setitem__(50, "1\t2\t3")),
+             "mt.txt: line 51 has 3 fields, expected 8; fix the row or re-export the file")
+    _refused(tmp_path, _mt(change=lambda lines: lines.__setitem__(-1, "149\t15900\t0.01")),
+             "mt.txt: line 154 has 3 of 8 fields — the file looks truncated; delete the incomplete last line or "
+             "re-export the file")
+    _refused(tmp_path, "// Update Rate: 100Hz\n// x: y\n\n", "mt.txt: no column header row after the '//' lines; "
+             "export with the header enabled (columns Acc_X, Acc_Y, Acc_Z, Gyr_X, Gyr_Y, Gyr_Z)")
+    _refused(tmp_path, "// a: b\nPacket\x00Counter\tAcc_X\n", "mt.txt: line 2 contains NUL bytes; this is not a text "
+             "export")
+    text = _mt()
+    with_byte = text.encode()[:80] + b"\xff" + text.encode()[81:]
+    (tmp_path / "mt.txt").write_bytes(with_byte)
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import load_recording
+
+    with pytest.raises(InputError, match=r"^mt\.txt: byte 80 is not UTF-8 text; re-export from MT Manager as ASCII "
+                                         r"text$"):
+        load_recording(tmp_path / "mt.txt", "xsens")
+    with pytest.raises(InputError, match=r"^format: 'xls' is not a recording format; use auto, csv or xsens$"):
+        load_recording(tmp_path / "mt.txt", "xls")
+
+
+def test_an_mt_manager_export_reads_its_clock_gaps_and_dropped_rows_as_stated(tmp_path):
+    from pipeline.sensor.recording import Gap, detect_format, load_recording
+
+    path = tmp_path / "mt.txt"
+    path.write_text(_mt())
+    rec = load_recording(path)
+    assert rec.format == "xsens" and rec.n == 150 and rec.clock == "SampleTimeFine (10 kHz ticks)"
+    np.testing.assert_allclose(rec.t, 100 * np.arange(150) / 1e4, atol=1e-12)  # from the first sample
+    assert rec.sample_rate == pytest.approx(100.0) and rec.warnings == () and rec.gaps == ()
+    assert rec.header == {"Start Time": "2026-12-13 10:00:00", "Update Rate": "100.0Hz"}
+    # SampleTimeFine empty on two rows: PacketCounter at the header's rate, with a warning; rows 60 and 61 removed
+    # (their counters missing: one gap of two packets at 0.6 s)
+    def spoil(lines):
+        _cell(lines, 20, 1, "nan")
+        _cell(lines, 21, 1, "")
+        del lines[64:66]
+
+    path.write_text(_mt(change=spoil))
+    rec = load_recording(path)
+    assert rec.clock == "PacketCounter at the header's Update Rate 100 Hz"
+    np.testing.assert_allclose(rec.t, np.delete(np.arange(150), [60, 61]) / 100.0, atol=1e-12)
+    assert rec.gaps == (Gap(60, 0.62, 2),)
+    assert rec.warnings == ("SampleTimeFine is empty or NaN on 2 of 148 rows: the time base is PacketCounter at "
+                            "the header's 100 Hz", "1 gap in the packet sequence (2 samples missing: 2 samples "
+                            "missing at 0.620 s); the samples present are used as they are")
+    # no counter: gaps from the ticks (a step over 1.5 periods): rows k = 6, 27, 48, 69 removed, rows 89 and 90
+    # without Acc/Gyr values (dropped: a gap of two); the header's 100 Hz against the stamps' 50 Hz
+    def drop(lines):
+        _cell(lines, 89 + 5, 4, "")  # row k is on file line k + 5
+        _cell(lines, 90 + 5, 6, "NaN")
+        for k in (69, 48, 27, 6):
+            del lines[k + 4]
+
+    path.write_text(_mt(columns=("SampleTimeFine",), step_ticks=200, change=drop))
+    rec = load_recording(path)
+    assert rec.gaps == tuple(Gap(index, pytest.approx(0.02 * k), missing) for index, k, missing in (
+        (6, 7, 1), (26, 28, 1), (46, 49, 1), (66, 70, 1), (85, 91, 2)))
+    assert rec.warnings == ("time stamps give 50 Hz but the header says 100 Hz; the time stamps are used",
+                            "2 rows without Acc/Gyr values dropped",
+                            "5 gaps in the packet sequence (6 samples missing: 1 sample missing at 0.140 s, 1 sample "
+                            "missing at 0.560 s, 1 sample missing at 0.980 s, …); the samples present are used as "
+                            "they are")
+    assert rec.n == 144 and rec.clock == "SampleTimeFine (10 kHz ticks)"
+    assert detect_format(path) == "xsens"
+    path.write_text("\n\nPacketCounter,Acc_X\n")
+    assert detect_format(path) == "xsens"
+    path.write_text("t,fx\n")
+    assert detect_format(path) == "csv"
+    path.write_text("")
+    assert detect_format(path) == "csv"

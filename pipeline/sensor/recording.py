@@ -313,8 +313,9 @@ def _load_xsens(path: Path) -> Recording:
     if ticks is not None:
         if np.any(ticks < 0) or np.any(ticks != np.floor(ticks)) or np.any(ticks >= 2**32):
             k = int(np.flatnonzero((ticks < 0) | (ticks != np.floor(ticks)) | (ticks >= 2**32))[0])
-            raise InputError(f"{source}: line {line_numbers[k]}, column 'SampleTimeFine': {ticks[k]!r} is not a "
-                             "10 kHz tick count; re-export the file")
+            tick = float(ticks[k])  # not numpy's repr: '1300.5', not 'np.float64(1300.5)'
+            raise InputError(f"{source}: line {line_numbers[k]}, column 'SampleTimeFine': {tick!r} is not a 10 kHz "
+                             "tick count; re-export the file")
         t = _unwrap_sample_time_fine(ticks, source, line_numbers) / SAMPLE_TIME_FINE_HZ
         clock = "SampleTimeFine (10 kHz ticks)"
     else:
