@@ -693,3 +693,59 @@ def test_an_mt_manager_export_reads_its_clock_gaps_and_dropped_rows_as_stated(tm
     assert detect_format(path) == "csv"
     path.write_text("")
     assert detect_format(path) == "csv"
+
+
+def test_a_run_folders_prediction_is_found_and_refused_from_its_header_and_report(tmp_path):
+    import json
+
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import load_prediction, prediction_table
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    with pytest.raises(InputError) as info:
+        prediction_table(folder)
+    assert str(info.value) == f"{folder}: no imu.csv; pass the folder written by `workbench run --out DIR`"
+    axes = ("fx", "fy", "fz", "wx", "wy", "wz")
+
+    def table(prefixes, rows=12, time=True):
+        names = (["t"] if time else []) + [f"{p}_{a}" for p in prefixes for a in axes]
+        body = [",".join([f"{0.01 * k:.2f}"] * time + [f"{k + j}" for j in range(len(names) - time)])
+                for k in range(rows)]
+        (folder / "imu.csv").write_text("\n".join([",".join(names), *body]) + "\n")
+
+    table(["rep", "rig"])
+    (folder / "report.json").write_text(json.dumps({"params": {"mode": "accel"}, "scenario": {"name": "braking"}}))
+    found = prediction_table(folder)
+    assert (found.channels, found.mode, found.scenario) == ("rig", "accel", "braking")
+    assert found.columns == ("t", *(f"rig_{a}" for a in axes))
+    prediction = load_prediction(folder)
+    np.testing.assert_allclose(prediction.t, 0.01 * np.arange(12))
+    np.testing.assert_array_equal(prediction.values[:, 0], np.arange(12) + 6)  # rig_fx: the 7th value column
+    assert prediction.sample_rate == pytest.approx(100.0) and prediction.channels == "rig"
+    table(["rep"])
+    (folder / "report.json").write_text("not json")
+    found = prediction_table(folder)
+    assert (found.channels, found.mode, found.scenario) == ("rep", None, None)
+    table(["rep"], time=False)
+    with pytest.raises(InputError) as info:
+        prediction_table(folder)
+    assert str(info.value) == (f"{folder / 'imu.csv'}: header has no 't' column; pass a run folder written by "
+                               "`workbench run`")
+    table(["ref"])
+    with pytest.raises(InputError) as info:
+        prediction_table(folder)
+    assert str(info.value) == (f"{folder / 'imu.csv'}: header has neither rig_fx…rig_wz nor rep_fx…rep_wz; pass a run "
+                               "folder written by `workbench run`")
+    table(["rep"], rows=9)
+    with pytest.raises(InputError) as info:
+        load_prediction(folder)
+    assert str(info.value) == (f"{folder / 'imu.csv'}: fewer than 10 rows or non-finite values; re-run `workbench "
+                               "run` to rewrite it")
+    table(["rep"], rows=10)
+    assert load_prediction(folder).values.shape == (10, 6)
+    (folder / "imu.csv").write_text((folder / "imu.csv").read_text().replace(",5,", ",x,", 1))
+    with pytest.raises(InputError) as info:
+        load_prediction(folder)
+    assert str(info.value) == (f"{folder / 'imu.csv'}: not a complete numeric table; re-run `workbench run` to rewrite "
+                               "it")
