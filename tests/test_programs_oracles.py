@@ -924,3 +924,56 @@ def test_the_goal_sender_refuses_each_broken_goal_in_one_line_and_states_what_it
         refused(_goal(good), f"--rate: {rate} Hz is not a rate", rate)
     assert sender.main([str(tmp_path / "missing.yaml"), "--dry-run"]) == 2
     assert capsys.readouterr().err.startswith("error: [Errno 2] No such file or directory")
+
+
+def test_what_report_json_and_the_headers_can_refuse_is_refused_before_any_table_is_read(tmp_path, monkeypatch):
+    import json
+
+    import pipeline.limits
+    from pipeline.programs import c4g, ur
+    from pipeline.programs.export import read_program, refuse_before_reading
+    from pipeline.programs.rundir import run_header
+
+    folder = _run_folder(tmp_path / "run")
+    report = json.loads((folder / "report.json").read_text())
+    monkeypatch.setattr(pipeline.limits, "MAX_CONTROLLER_STEPS", 1000)
+    for samples, refused in ((1000, False), (1001, True)):
+        (folder / "report.json").write_text(json.dumps({**report, "scenario": {"samples": samples}}))
+        header = run_header(folder)
+        if refused:
+            with pytest.raises(InputError) as info:
+                refuse_before_reading(header, c4g, False)
+            assert str(info.value) == ("--run: 1001 controller steps exceed the budget of 1000 (an hour at 2 ms); "
+                                       "export a shorter run")
+        else:
+            refuse_before_reading(header, c4g, False)
+    (folder / "report.json").write_text(json.dumps({**report, "scenario": {"samples": 1000}}))
+    header = run_header(folder)
+    with pytest.raises(InputError) as info:
+        refuse_before_reading(header, ur, False)  # a SMART SiX run as a UR stream
+    assert str(info.value) == ("--format ur: the ur_rtde stream is for Universal Robots arms, this run is on "
+                               "smart_six; use --format c4g, ros2 or rosbag2")
+    with pytest.raises(InputError) as info:
+        refuse_before_reading(header, c4g, True)  # 'my-recording' is not a built-in scenario: no speed
+    assert str(info.value) == "--odometer: the run's scenario has no speed profile (a CSV recording); leave it out"
+    with pytest.raises(InputError) as info:
+        read_program(tmp_path / "none.c4g")
+    assert str(info.value) == f"{tmp_path / 'none.c4g'}: no such file or folder"
+    path = tmp_path / "p.txt"
+    path.write_text(HEADER.replace('"c4g"', '"abb"') + "0 0 0 0 0 0\n")
+    with pytest.raises(InputError) as info:
+        read_program(path)
+    assert str(info.value) == f"{path}: header format 'abb' is not one the workbench writes"
+    with pytest.raises(InputError) as info:
+        read_program(tmp_path)  # a folder: read as a bag
+    assert str(info.value) == f"{tmp_path}: not a rosbag2 folder (no metadata.yaml)"
+
+
+def test_an_unknown_format_is_refused_naming_the_formats():
+    from pipeline.programs.export import FORMATS, _format
+
+    assert _format("c4g").FORMAT == "c4g"
+    with pytest.raises(InputError) as info:
+        _format("abb")
+    assert str(info.value) == f"--format: unknown format 'abb'; choose one of {', '.join(FORMATS)}"
+    assert list(FORMATS) == ["c4g", "ur", "ros2", "rosbag2"]
