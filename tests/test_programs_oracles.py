@@ -596,7 +596,7 @@ def _run_folder(folder, rows: int = 5, report_changes: dict | None = None, joint
 def test_a_run_folder_written_by_hand_is_read_with_its_columns_and_refused_piece_by_piece(tmp_path):
     from pipeline.programs.rundir import load_run, run_header
 
-    run = load_run(_run_folder(tmp_path / "run"), with_speed=True)
+    run = load_run(_run_folder(tmp_path / "run"))
     assert (run.robot, run.period, run.source, run.name, run.n) == ("smart_six", T, "q", "run", 5)
     np.testing.assert_allclose(run.command, 0.01 * np.outer(np.arange(5), np.arange(1, 7)), atol=1e-12)
     assert run.speed is None and run.wheel_speed is None and run.payload is None and run.strict_limits is False
