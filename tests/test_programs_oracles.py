@@ -977,3 +977,68 @@ def test_an_unknown_format_is_refused_naming_the_formats():
         _format("abb")
     assert str(info.value) == f"--format: unknown format 'abb'; choose one of {', '.join(FORMATS)}"
     assert list(FORMATS) == ["c4g", "ur", "ros2", "rosbag2"]
+
+
+# ---------------------------------------------------------------------------------------------- UR stream, params
+
+
+def test_the_ur_stream_check_holds_its_edges_to_the_stated_tolerances():
+    """Limits ± 1 nrad, the speed limit × (1 + 1e-6) + 1 nrad per period, the period ± 1 µs, home ± 1 µrad, and
+    ur_rtde's servoJ ranges (lookahead 0.03–0.2 s, gain 100–2000) inclusive: just inside passes, just outside not."""
+    from pipeline.programs.ur_replay import check_stream
+
+    header = {"period_s": T, "lookahead_s": 0.03, "gain": 300.0, "q_min_rad": [-1.0] * 6, "q_max_rad": [1.0] * 6,
+              "v_max_rad_s": [1.0] * 6, "home_rad": [0.0] * 6}
+    times = [0.0, T, 2 * T]
+
+    def rows(second: list[float], first: list[float] | None = None) -> list[list[float]]:
+        return [first or [0.0] * 6, second, second]
+
+    assert check_stream(header, times, rows([0.0] * 6)) == []
+    near = 1.0 - 0.5 * 1.0 * T  # far from the limits: only the stated edge below counts
+    for row, passes in (([-1.0 - 0.5e-9] + [0.0] * 5, True), ([-1.0 - 2e-9] + [0.0] * 5, False),
+                        ([0.0] * 5 + [1.0 + 0.5e-9], True), ([0.0] * 5 + [1.0 + 2e-9], False), ([near] * 6, True)):
+        start = [v - math.copysign(min(abs(v), 0.9 * T), v) for v in row]  # a step within the speed limit
+        problems = check_stream({**header, "home_rad": start}, times, [start, row, row])
+        assert (problems == []) is passes, (row, problems)
+        if not passes:
+            assert problems == ["row 1 (t = 0.002 s): a joint is outside its limits"]
+    step = 1.0 * T * (1 + 1e-6) + 1e-9
+    for size, passes in ((step - 1e-12, True), (step + 1e-12, False)):
+        problems = check_stream(header, times, rows([size] + [0.0] * 5))
+        assert (problems == []) is passes, (size, problems)
+    assert check_stream(header, [0.0, T + 0.9e-6, 2 * T + 0.9e-6], rows([0.0] * 6)) == []
+    assert check_stream(header, [0.0, T + 1.1e-6, 2 * T + 1.1e-6], rows([0.0] * 6)) == [
+        "row 1: 0.002001 s after the previous row, not 0.002 s"]
+    assert check_stream(header, times, rows([0.0] * 6, [0.9e-6] + [0.0] * 5)) == []
+    assert check_stream(header, times, rows([0.0] * 6, [1.1e-6] + [0.0] * 5)) == ["the first row is not the home pose"]
+    for lookahead, gain, expected in ((0.2, 2000.0, []), (0.0299, 300.0, ["lookahead 0.0299 s outside ur_rtde's "
+                                                                          "range (0.03, 0.2)"]),
+                                      (0.201, 99.9, ["lookahead 0.201 s outside ur_rtde's range (0.03, 0.2)",
+                                                     "gain 99.9 outside ur_rtde's range (100.0, 2000.0)"]),
+                                      (0.1, 2000.5, ["gain 2000.5 outside ur_rtde's range (100.0, 2000.0)"])):
+        assert check_stream({**header, "lookahead_s": lookahead, "gain": gain}, times, rows([0.0] * 6)) == expected
+    assert check_stream({**header, "period_s": 0.0}, times, rows([0.0] * 6)) == ["header: period_s missing or not "
+                                                                                "positive"]
+    assert check_stream(header, times[:1], [[0.0] * 6]) == ["the stream has fewer than 2 rows"]
+
+
+def test_program_parameters_accept_their_stated_edges_and_refuse_beyond_them():
+    from pipeline.errors import ParameterError
+    from pipeline.paramtypes import validate
+    from pipeline.programs.program import ProgramParams
+
+    defaults = ProgramParams()
+    assert (defaults.fade, defaults.dwell, defaults.velocity_scale, defaults.acceleration_scale, defaults.jerk_time,
+            defaults.payload_mass, defaults.goal_rate, defaults.home_deg) == (2.0, 1.0, 0.5, 0.5, 0.1, None, 100.0,
+                                                                              None)
+    edges = {"fade": (0.0, 60.0, -1e-9, 60.001), "dwell": (0.0, 60.0, -1e-9, 60.001),
+             "velocity_scale": (1e-9, 1.0, 0.0, 1.001), "acceleration_scale": (1e-9, 1.0, 0.0, 1.001),
+             "jerk_time": (1e-9, 2.0, 0.0, 2.001), "payload_mass": (0.0, 100.0, -1e-9, 100.001),
+             "goal_rate": (1.0, 10_000.0, 0.999, 10_000.5)}
+    for name, (low, high, below, above) in edges.items():
+        for value in (low, high):
+            assert getattr(validate(ProgramParams, {name: value}), name) == value
+        for value in (below, above):
+            with pytest.raises(ParameterError, match=name):
+                validate(ProgramParams, {name: value})
