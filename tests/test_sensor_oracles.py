@@ -773,3 +773,15 @@ def test_a_vibration_above_the_band_leaves_the_time_alignment_as_if_it_were_not_
     time = estimate_time_alignment(tau, y, t, x)
     assert time.peak_correlation == pytest.approx(clean.peak_correlation, abs=0.01)
     assert time.offset == pytest.approx(clean.offset, abs=5e-4) and abs(clean.offset - 3.0) < 5e-3
+
+
+def test_allan_deviation_grid_counts_its_points_per_decade_over_a_fractional_span():
+    """n = 11 331 samples: n/9 = 1259 clusters, 3.1 decades; 5 points a decade is int(5·3.1) + 1 = 16 log-spaced
+    cluster sizes from 1 to 1259, rounded and deduplicated (an odd count of intervals: 15)."""
+    rng = np.random.default_rng(9)
+    n = 11_331
+    top = math.log10(n / 9)
+    assert int(5 * top) == 15
+    curve = allan_deviation(rng.standard_normal(n), 100.0, points_per_decade=5)
+    expected = np.unique(np.round(10.0 ** (np.arange(16) * top / 15)))
+    np.testing.assert_array_equal(np.round(curve.tau * 100.0), expected)
