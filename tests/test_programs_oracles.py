@@ -501,26 +501,23 @@ def test_a_bad_value_in_a_text_program_is_named_by_its_line_in_the_file_and_its_
     """The line counted here in the file itself: header lines, then (ur) the column-name line, then rows."""
     from pipeline.programs import c4g, ur
 
+    def refused_at_its_line(path, lines: list[str], marker: str, read, column: str) -> None:
+        path.write_text("\n".join(lines) + "\n")
+        number = next(i for i, line in enumerate(path.read_text().splitlines()) if marker in line) + 1
+        with pytest.raises(InputError) as info:
+            read(path)
+        assert str(info.value) == (f"{path}: line {number}, column {column!r}: {marker} is not a finite number (or "
+                                   "empty); re-export the file")
+
     lines = HEADER.splitlines() + _rows(6, 6, " ")
     lines[len(HEADER.splitlines()) + 3] = "0.000 0.000 nan 0.000 90.000 0.000"
-    path = tmp_path / "p.c4g"
-    path.write_text("\n".join(lines) + "\n")
-    number = next(i for i, line in enumerate(path.read_text().splitlines()) if "nan" in line) + 1
-    with pytest.raises(InputError) as info:
-        c4g.read(path)
-    assert str(info.value) == (f"{path}: line {number}, column 'axis_3': nan is not a finite number (or empty); "
-                               "re-export the file")
+    refused_at_its_line(tmp_path / "p.c4g", lines, "nan", c4g.read, "axis_3")
     header = HEADER.replace('"c4g"', '"ur"')
     lines = header.splitlines() + ["t,q1,q2,q3,q4,q5,q6"] + [f"{k * T:.3f}," + r for k, r in
                                                               enumerate(_rows(6, 6, ","))]
     lines[-2] = lines[-2].replace(",90.000", ",inf")
     path = tmp_path / "p.csv"
-    path.write_text("\n".join(lines) + "\n")
-    number = next(i for i, line in enumerate(path.read_text().splitlines()) if "inf" in line) + 1
-    with pytest.raises(InputError) as info:
-        ur.read(path)
-    assert str(info.value) == (f"{path}: line {number}, column 'q5': inf is not a finite number (or empty); "
-                               "re-export the file")
+    refused_at_its_line(path, lines, "inf", ur.read, "q5")
     path.write_text(header + "t,q1,q2,q3,q4,q5\n" + "\n".join(_rows(3, 6, ",")) + "\n")
     with pytest.raises(InputError, match=r"p\.csv: expected t and 6 joint columns, got 6 columns$"):
         ur.read(path)
