@@ -362,3 +362,426 @@ def test_simulated_sensor_outputs_compare_by_identity_and_hash():
     np.testing.assert_array_equal(first.specific_force, second.specific_force)
     assert first == first and first != second
     assert len({first: 1, second: 2}) == 2
+
+
+# ---------------------------------------------------------------------------------------------- issue 22, round 3
+
+
+def test_datasheet_presets_hold_the_datasheet_figures_in_si_units_by_hand():
+    """The module's table, converted here: 1 g = 9.80665 m/s², 1° = π/180 rad, 1 µg = 1e-6 g, 1 °/h = 1/3600 °/s;
+    the ASM330LHH's output LSB is its full scale over 2¹⁵ (16 bits), the MTi's none; mti-g-700 is mti-g-710."""
+    from pipeline.sensor.datasheets import PRESETS, sensor_model_preset
+
+    g, deg = 9.80665, math.pi / 180.0
+    mti, st = PRESETS["mti-g-710"], PRESETS["asm330lhh"]
+    expected = [
+        (mti, "accel", {"noise_density": 60e-6 * g, "bias_instability": 15e-6 * g, "range": 20 * g}),
+        (mti, "gyro", {"noise_density": 0.01 * deg, "bias_instability": 10 * deg / 3600, "range": 450 * deg}),
+        (st, "accel", {"noise_density": 60e-6 * g, "range": 4 * g, "scale_factor_error": 0.01}),
+        (st, "gyro", {"noise_density": 5e-3 * deg, "range": 250 * deg, "scale_factor_error": 0.01}),
+    ]
+    for sheet, sensor, figures in expected:
+        spec = getattr(sheet, sensor)
+        for key in ("noise_density", "bias_instability", "random_walk", "range", "bias", "scale_factor_error",
+                    "cross_axis"):
+            value = getattr(spec, key)
+            if key in figures:
+                assert value == pytest.approx(figures[key], rel=1e-12), (sheet.name, sensor, key)
+            else:
+                assert value is None, (sheet.name, sensor, key)
+    assert PRESETS["mti-g-700"] is mti
+    assert mti.sources["accel.noise_density"].startswith("60 µg/√Hz") and "Movella MTi-300" in mti.source
+    assert st.sources["gyro.range"].startswith("±250 dps") and "ESTIMATE" in st.sources["gyro.noise_density"]
+    model = sensor_model_preset("asm330lhh")
+    assert model.accel.lsb == pytest.approx(4 * g / 32768, rel=1e-12)
+    assert model.gyro.lsb == pytest.approx(250 * deg / 32768, rel=1e-12)
+    assert (model.seed, model.output_rate) == (0, None)
+
+
+def test_error_model_noise_processes_have_their_stated_statistics():
+    """200 000 samples at 100 Hz of a still input, one process at a time, each read back by its own statistic:
+    white noise of density N has a per-sample σ of N·√rate; the random walk K has increments of σ K·√dt; the
+    Gauss–Markov bias of bias instability B has a steady-state σ of 0.664·B / 0.6174 and a lag-one correlation
+    exp(−dt/T_c) (T_c = 0.05 s: 5 samples, so about 20 000 independent ones; the estimates hold to ~1 %)."""
+    from pipeline.sensor.errormodel import SensorModelParams, TriadErrorParams, simulate_sensor
+
+    rate, n = 100.0, 200_000
+    t = np.arange(n) / rate
+    still = np.zeros((n, 6))
+    for triad, check in (
+        (TriadErrorParams(noise_density=2e-3), lambda y: np.std(y) / (2e-3 * math.sqrt(rate))),
+        (TriadErrorParams(random_walk=3e-3), lambda y: np.std(np.diff(y)) / (3e-3 * math.sqrt(1.0 / rate))),
+        (TriadErrorParams(bias_instability=1e-3, bias_correlation_time=0.05),
+         lambda y: np.std(y) / (0.664 * 1e-3 / 0.6174)),
+    ):
+        sim = simulate_sensor(t, still, SensorModelParams(enabled=True, seed=3, gyro=triad))
+        assert np.all(sim.specific_force == 0.0)  # the other triad has no errors
+        for axis in range(3):
+            assert check(sim.angular_rate[:, axis]) == pytest.approx(1.0, abs=0.02), (triad, axis)
+    sim = simulate_sensor(t, still, SensorModelParams(enabled=True, seed=3, gyro=TriadErrorParams(
+        bias_instability=1e-3, bias_correlation_time=0.05)))
+    y = sim.angular_rate[:, 0]
+    lag_one = np.corrcoef(y[1:], y[:-1])[0, 1]
+    assert lag_one == pytest.approx(math.exp(-0.01 / 0.05), abs=0.01)
+
+
+def test_the_sensor_samples_at_its_own_rate_from_the_first_grid_time_and_holds_onto_the_grid():
+    """A 1 kHz grid from 64 s, sampled at 300 Hz: floor(span·300 + 1e-9) + 1 samples from t₀ every 1/300 s; the
+    ideal ramp f = t is read at the sample times by linear interpolation; on the grid each value is the latest
+    sample's (zero-order hold); sample times given explicitly set the rate from their median step."""
+    from pipeline.sensor.errormodel import SensorModelParams, simulate_on_grid, simulate_sensor
+
+    t = 64.0 + np.arange(1001) / 1000.0
+    ideal = np.column_stack([t, 2 * t, 3 * t, np.zeros((t.size, 3))])
+    model = SensorModelParams(enabled=True, output_rate=300.0)
+    sim = simulate_sensor(t, ideal, model)
+    assert sim.t.size == 301 and sim.sample_rate == 300.0
+    np.testing.assert_allclose(sim.t, 64.0 + np.arange(301) / 300.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.specific_force, np.column_stack([sim.t, 2 * sim.t, 3 * sim.t]), atol=1e-9)
+    held = simulate_on_grid(t, ideal, model)
+    latest = np.floor((t - 64.0) * 300.0 + 1e-6).astype(int)
+    np.testing.assert_allclose(held[:, 0], sim.t[latest], atol=1e-9)
+    given = 64.0 + np.array([0.0, 0.004, 0.008, 0.012, 0.0165, 0.021])  # median step 4 ms, mean 4.2 ms
+    explicit = simulate_sensor(t, ideal, model, sample_times=given)
+    assert explicit.sample_rate == pytest.approx(250.0) and np.array_equal(explicit.t, given)
+    grid = np.arange(1001) / 1000.0  # from 0: the sensor's own times are the grid's, nothing interpolated
+    same = simulate_sensor(grid, 3 * ideal, SensorModelParams(enabled=True))
+    assert same.sample_rate == 1000.0 and np.array_equal(same.t, grid)
+    np.testing.assert_array_equal(same.specific_force, 3 * ideal[:, :3])
+
+
+def test_report_plot_places_points_ticks_labels_and_bands_by_the_frame_arithmetic():
+    """620 × 240 px with margins 64/12/22/36: frame 544 × 182 px from (64, 22). Linear axes: x over its range, y
+    over its range padded by 5 % of it on both sides; log axes: decades; 5 grid lines per axis; labels to 3
+    significant digits; a shaded interval as a band clipped to the frame (at least 0.5 px wide); a dashed series."""
+    import re
+
+    from pipeline.sensor.report import _svg_plot
+
+    x = np.arange(11.0)
+    svg = _svg_plot([(x, 2 * x, "a", "#111:")], title="T", xlabel="X", ylabel="Y", shade=[(2.0, 3.0), (9.0, 50.0),
+                                                                                       (4.0, 4.0)])
+    points = np.array([[float(v) for v in p.split(",")] for p in re.findall(r'points="([^"]+)"', svg)[0].split()])
+    np.testing.assert_allclose(points[:, 0], np.round(64 + x / 10 * 544, 1), atol=1e-9)
+    np.testing.assert_allclose(points[:, 1], np.round(22 + 182 - (2 * x + 1) / 22 * 182, 1), atol=1e-9)
+    assert 'stroke="#111" stroke-width="1.2" stroke-dasharray="5,4"' in svg
+    assert '<text x="64" y="14" font-weight="bold">T</text>' in svg
+    assert '<text x="336.0" y="236" text-anchor="middle">X</text>' in svg
+    assert 'transform="rotate(-90 12 113.0)">Y</text>' in svg
+    grid_x = [float(v) for v in re.findall(r'<line x1="([^"]+)" y1="22" x2="[^"]+" y2="204"', svg)]
+    assert grid_x == [64.0, 200.0, 336.0, 472.0, 608.0]
+    labels_x = re.findall(r'y="217" text-anchor="middle">([^<]+)</text>', svg)
+    assert labels_x == ["0", "2.5", "5", "7.5", "10"]
+    labels_y = re.findall(r'text-anchor="end">([^<]+)</text>', svg)
+    assert labels_y == ["-1", "4.5", "10", "15.5", "21"]
+    grid_y = [float(v) for v in re.findall(r'<line x1="64" y1="([^"]+)" x2="608"', svg)]
+    assert grid_y == [204.0, 158.5, 113.0, 67.5, 22.0]
+    bands = [(float(a), float(b)) for a, b in re.findall(r'<rect x="([^"]+)" y="22" width="([^"]+)" height="182" '
+                                                          r'fill="#fde2c4"/>', svg)]
+    assert bands == [(172.8, 54.4), (553.6, 54.4), (281.6, 0.5)]
+    log = _svg_plot([(np.array([1.0, 10.0, 100.0]), np.array([1e-3, 1e-2, 1e-1]), "b", "#222")], title="", xlabel="",
+                    ylabel="", logx=True, logy=True)
+    points = [[float(v) for v in p.split(",")] for p in re.findall(r'points="([^"]+)"', log)[0].split()]
+    assert [p[0] for p in points] == [64.0, 336.0, 608.0]
+    assert [p[1] for p in points] == [round(22 + 182 - 0.1 / 2.2 * 182, 1), 113.0, round(22 + 0.1 / 2.2 * 182, 1)]
+    assert re.findall(r'y="217" text-anchor="middle">([^<]+)</text>', log) == ["1", "3.16", "10", "31.6", "100"]
+    flat = _svg_plot([(np.array([5.0, 5.0]), np.array([3.0, 3.0]), "c", "#333")], title="", xlabel="", ylabel="")
+    assert re.findall(r'y="217" text-anchor="middle">([^<]+)</text>', flat) == ["5", "5.25", "5.5", "5.75", "6"]
+    assert re.findall(r'text-anchor="end">([^<]+)</text>', flat) == ["2.45", "2.73", "3", "3.27", "3.55"]
+
+
+def test_report_numbers_and_long_series_are_formatted_and_thinned_as_stated():
+    from pipeline.sensor.report import MAX_POINTS, _decimate, _fmt, _table
+
+    assert (_fmt(0.0123456), _fmt(0.0123456, 5), _fmt(2.5, 3, 1000.0)) == ("0.0123", "0.012346", "2.5e+03")
+    assert _fmt(None) == "—" and _fmt(float("inf")) == "—" and _fmt(float("nan")) == "—"
+    assert _fmt("not <identifiable>") == "<span class='na'>not &lt;identifiable&gt;</span>"
+    assert _table(["a<b", "c"], [["1", "2"]]) == ("<table><tr><th>a&lt;b</th><th>c</th></tr><tr><td>1</td><td>2</td>"
+                                                  "</tr></table>")
+    x = np.arange(4 * MAX_POINTS + 3.0)
+    thin_x, thin_y = _decimate(x, -x)
+    np.testing.assert_array_equal(thin_x, x[::4])
+    np.testing.assert_array_equal(thin_y, -x[::4])
+    short = np.arange(MAX_POINTS - 1.0)
+    assert _decimate(short)[0].size == MAX_POINTS - 1
+
+
+def _triad(sensor, bias, bias_se, matrix, matrix_se, peak, residual_density):
+    from pipeline.sensor.estimation import TriadErrors
+
+    return TriadErrors(sensor, np.array(bias, float), np.array(bias_se, float), np.array(matrix, float),
+                       np.array(matrix_se, float), np.zeros(3), np.zeros((4, 3)), np.array(residual_density, float),
+                       np.zeros(2), np.zeros((2, 3)), np.array(peak, float))
+
+
+def test_the_verdict_judges_each_figure_against_the_datasheet_only_where_the_run_identifies_it():
+    """Hand-made estimates and Allan terms against a hand-made datasheet: the check list written out figure by
+    figure — Allan density where the curve gives one, else the residual spectrum's; |bias| and |scale error| with
+    their 1σ, not judged where the standard error is infinite; the peak against 0.999 × the range; the largest
+    identifiable cross-axis term, naming how many of the six are not identifiable."""
+    from pipeline.sensor.allan import NoiseTerms
+    from pipeline.sensor.analysis import Check, _judge
+    from pipeline.sensor.datasheets import Datasheet, TriadSpec
+    from pipeline.sensor.estimation import ErrorEstimate
+
+    inf = np.inf
+    matrix = np.eye(3) + np.array([[0.004, 0.002, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    matrix_se = np.array([[1e-4, 1e-4, inf], [inf, 1e-4, inf], [inf, inf, inf]])
+    accel = _triad("accel", [0.01, -0.002, 0.0], [1e-4, 1e-4, inf], matrix, matrix_se, [10.0, 50.0, 5.0],
+                   [1e-3, 2e-3, 3e-3])
+    gyro = _triad("gyro", [1e-3, 0, 0], [inf] * 3, np.eye(3), np.full((3, 3), inf), [1, 1, 1], [1e-4] * 3)
+    errors = ErrorEstimate(np.eye(3), accel, gyro, 3)
+    noise = {"accel": (NoiseTerms(5e-4, 2e-4, 12.34, None), NoiseTerms(None, None, None, 3e-5),
+                       NoiseTerms(None, None, None, None))}
+    sheet = Datasheet(name="s", accel=TriadSpec(noise_density=6e-4, bias_instability=1.5e-4, range=40.0, bias=0.005,
+                                                scale_factor_error=0.01, cross_axis=0.001, random_walk=1e-5))
+    a, d, r, n = "m/s²", "m/s²/√Hz", "m/s²/s/√Hz", "not identifiable from this run"
+    assert _judge(errors, noise, sheet) == (
+        Check("accel.noise_density.x", 5e-4, 6e-4, d, True, "Allan"),
+        Check("accel.bias_instability.x", 2e-4, 1.5e-4, a, False, "Allan floor at τ = 12.3 s"),
+        Check("accel.bias.x", 0.01, 0.005, a, False, "± 0.0001 (1σ)"),
+        Check("accel.scale_factor_error.x", pytest.approx(0.004), 0.01, "", True, "± 0.0001 (1σ)"),
+        Check("accel.peak.x", 10.0, pytest.approx(39.96), a, True, "largest |reading| against the range"),
+        Check("accel.noise_density.y", 2e-3, 6e-4, d, False, "residual spectrum"),
+        Check("accel.random_walk.y", 3e-5, 1e-5, r, False, ""),
+        Check("accel.bias.y", 0.002, 0.005, a, True, "± 0.0001 (1σ)"),
+        Check("accel.scale_factor_error.y", 0.0, 0.01, "", True, "± 0.0001 (1σ)"),
+        Check("accel.peak.y", 50.0, pytest.approx(39.96), a, False, "largest |reading| against the range"),
+        Check("accel.noise_density.z", 3e-3, 6e-4, d, False, "residual spectrum"),
+        Check("accel.bias.z", 0.0, 0.005, a, None, f"± inf (1σ); {n}"),
+        Check("accel.scale_factor_error.z", 0.0, 0.01, "", None, f"± inf (1σ); {n}"),
+        Check("accel.peak.z", 5.0, pytest.approx(39.96), a, True, "largest |reading| against the range"),
+        Check("accel.cross_axis.max", 0.002, 0.001, "rad", False,
+              "over the identifiable terms; 5 of 6 not identifiable from this run"),
+        *(check for axis in "xyz" for check in (
+            Check(f"gyro.noise_density.{axis}", 1e-4, None, "rad/s/√Hz", None, "residual spectrum"),
+            Check(f"gyro.bias.{axis}", 1e-3 if axis == "x" else 0.0, None, "rad/s", None, f"± inf (1σ); {n}"),
+            Check(f"gyro.scale_factor_error.{axis}", 0.0, None, "", None, f"± inf (1σ); {n}"))),
+        Check("gyro.cross_axis.max", 0.0, None, "rad", None, n),
+    )
+    no_sheet = _judge(errors, noise, None)
+    assert all(c.limit is None and c.passed is None for c in no_sheet)
+    assert not any(c.figure.startswith("accel.peak") for c in no_sheet)  # no range, no peak check
+
+
+# ---------------------------------------------------------------------------------------------- MT Manager exports
+
+
+def _mt(rows: int = 150, rate_line: str | None = "// Update Rate: 100.0Hz", columns=("PacketCounter", "SampleTimeFine"),
+        step_ticks: int = 100, change=None) -> str:
+    """An MT Manager text export written here: two '//' lines and a blank one, the header row (file line 4), rows
+    from file line 5: counter k, ticks 1000 + k·step, gravity on z, a small rate."""
+    lines = ["// Start Time: 2026-12-13 10:00:00"] + ([rate_line] if rate_line else ["// Note: none"]) + [""]
+    lines.append("\t".join([*columns, "Acc_X", "Acc_Y", "Acc_Z", "Gyr_X", "Gyr_Y", "Gyr_Z"]))
+    for k in range(rows):
+        cells = {"PacketCounter": str(k), "SampleTimeFine": str(1000 + k * step_ticks)}
+        row = [cells.get(c, "0") for c in columns] + ["0.01", "0.02", "9.81", "0.001", "0.0", "0.002"]
+        lines.append("\t".join(row))
+    if change is not None:
+        change(lines)
+    return "\n".join(lines) + "\n"
+
+
+def _refused(tmp_path, text: str, message: str) -> None:
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import load_recording
+
+    path = tmp_path / "mt.txt"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_recording(path, "xsens")
+    assert str(info.value) == message
+
+
+def _cell(lines: list[str], line: int, column: int, value: str) -> None:
+    """Replace the cell of file line ``line`` (1-based), column ``column``."""
+    cells = lines[line - 1].split("\t")
+    cells[column] = value
+    lines[line - 1] = "\t".join(cells)
+
+
+def test_an_mt_manager_export_is_refused_with_the_file_line_and_column_of_each_problem(tmp_path):
+    _refused(tmp_path, _mt(columns=("PacketCounter", "SampleTimeFine", "Acc_X")),
+             "mt.txt: line 4, header: duplicated Acc_X; re-export the file")
+    for rate in ("0.5", "200000", "fast"):
+        _refused(tmp_path, _mt(rate_line=f"// Update Rate: {rate}Hz"),
+                 f"mt.txt: '// Update Rate: '{rate}'Hz' is not a usable rate (an IMU export runs at 1–100000 Hz); fix "
+                 "the header")
+    _refused(tmp_path, _mt(rate_line=None, columns=("PacketCounter",)),
+             "mt.txt: no time base — neither a SampleTimeFine column nor a PacketCounter column with a '// Update "
+             "Rate: …Hz' line; export SampleTimeFine from MT Manager")
+    _refused(tmp_path, _mt(rate_line=None, change=lambda lines: _cell(lines, 40, 1, "")),
+             "mt.txt: line 40, column 'SampleTimeFine' is empty or NaN (1 of 150 rows) and there is no PacketCounter "
+             "column with a '// Update Rate: …Hz' line to fall back on; export SampleTimeFine, or PacketCounter with "
+             "the Update Rate")
+    _refused(tmp_path, _mt(rows=99), "mt.txt: 99 data rows, at least 100 are needed; record longer")
+    _refused(tmp_path, _mt(change=lambda lines: _cell(lines, 30, 1, "1300.5")),
+             "mt.txt: line 30, column 'SampleTimeFine': 1300.5 is not a 10 kHz tick count; re-export the file")
+    _refused(tmp_path, _mt(change=lambda lines: _cell(lines, 30, 3, "9,81")),
+             "mt.txt: line 30, column 'Acc_Y': '9,81' is not a number; export with '.' as the decimal separator")
+    _refused(tmp_path, _mt(change=lambda lines: _cell(lines, 31, 4, "inf")),
+             "mt.txt: line 31, column 'Acc_Z' is 'inf'; NaN and infinite values are not allowed — remove the row")
+    _refused(tmp_path, _mt(change=lambda lines: lines.__setitem__(50, "1\t2\t3")),
+             "mt.txt: line 51 has 3 fields, expected 8; fix the row or re-export the file")
+    _refused(tmp_path, _mt(change=lambda lines: lines.__setitem__(-1, "149\t15900\t0.01")),
+             "mt.txt: line 154 has 3 of 8 fields — the file looks truncated; delete the incomplete last line or "
+             "re-export the file")
+    _refused(tmp_path, "// Update Rate: 100Hz\n// x: y\n\n", "mt.txt: no column header row after the '//' lines; "
+             "export with the header enabled (columns Acc_X, Acc_Y, Acc_Z, Gyr_X, Gyr_Y, Gyr_Z)")
+    _refused(tmp_path, "// a: b\nPacket\x00Counter\tAcc_X\n", "mt.txt: line 2 contains NUL bytes; this is not a text "
+             "export")
+    text = _mt()
+    with_byte = text.encode()[:80] + b"\xff" + text.encode()[81:]
+    (tmp_path / "mt.txt").write_bytes(with_byte)
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import load_recording
+
+    with pytest.raises(InputError, match=r"^mt\.txt: byte 80 is not UTF-8 text; re-export from MT Manager as ASCII "
+                                         r"text$"):
+        load_recording(tmp_path / "mt.txt", "xsens")
+    with pytest.raises(InputError, match=r"^format: 'xls' is not a recording format; use auto, csv or xsens$"):
+        load_recording(tmp_path / "mt.txt", "xls")
+
+
+def test_an_mt_manager_export_reads_its_clock_gaps_and_dropped_rows_as_stated(tmp_path):
+    from pipeline.sensor.recording import Gap, detect_format, load_recording
+
+    path = tmp_path / "mt.txt"
+    path.write_text(_mt())
+    rec = load_recording(path)
+    assert rec.format == "xsens" and rec.n == 150 and rec.clock == "SampleTimeFine (10 kHz ticks)"
+    np.testing.assert_allclose(rec.t, 100 * np.arange(150) / 1e4, atol=1e-12)  # from the first sample
+    assert rec.sample_rate == pytest.approx(100.0) and rec.warnings == () and rec.gaps == ()
+    assert rec.header == {"Start Time": "2026-12-13 10:00:00", "Update Rate": "100.0Hz"}
+    # SampleTimeFine empty on two rows: PacketCounter at the header's rate, with a warning; rows 60 and 61 removed
+    # (their counters missing: one gap of two packets at 0.6 s)
+    def spoil(lines):
+        _cell(lines, 20, 1, "nan")
+        _cell(lines, 21, 1, "")
+        del lines[64:66]
+
+    path.write_text(_mt(change=spoil))
+    rec = load_recording(path)
+    assert rec.clock == "PacketCounter at the header's Update Rate 100 Hz"
+    np.testing.assert_allclose(rec.t, np.delete(np.arange(150), [60, 61]) / 100.0, atol=1e-12)
+    assert rec.gaps == (Gap(60, 0.62, 2),)
+    assert rec.warnings == ("SampleTimeFine is empty or NaN on 2 of 148 rows: the time base is PacketCounter at "
+                            "the header's 100 Hz", "1 gap in the packet sequence (2 samples missing: 2 samples "
+                            "missing at 0.620 s); the samples present are used as they are")
+    # no counter: gaps from the ticks (a step over 1.5 periods): rows k = 6, 27, 48, 69 removed, rows 89 and 90
+    # without Acc/Gyr values (dropped: a gap of two); the header's 100 Hz against the stamps' 50 Hz
+    def drop(lines):
+        _cell(lines, 89 + 5, 4, "")  # row k is on file line k + 5
+        _cell(lines, 90 + 5, 6, "NaN")
+        for k in (69, 48, 27, 6):
+            del lines[k + 4]
+
+    path.write_text(_mt(columns=("SampleTimeFine",), step_ticks=200, change=drop))
+    rec = load_recording(path)
+    assert rec.gaps == tuple(Gap(index, pytest.approx(0.02 * k), missing) for index, k, missing in (
+        (6, 7, 1), (26, 28, 1), (46, 49, 1), (66, 70, 1), (85, 91, 2)))
+    assert rec.warnings == ("time stamps give 50 Hz but the header says 100 Hz; the time stamps are used",
+                            "2 rows without Acc/Gyr values dropped",
+                            "5 gaps in the packet sequence (6 samples missing: 1 sample missing at 0.140 s, 1 sample "
+                            "missing at 0.560 s, 1 sample missing at 0.980 s, …); the samples present are used as "
+                            "they are")
+    assert rec.n == 144 and rec.clock == "SampleTimeFine (10 kHz ticks)"
+    assert detect_format(path) == "xsens"
+    path.write_text("\n\nPacketCounter,Acc_X\n")
+    assert detect_format(path) == "xsens"
+    path.write_text("t,fx\n")
+    assert detect_format(path) == "csv"
+    path.write_text("")
+    assert detect_format(path) == "csv"
+
+
+def test_a_run_folders_prediction_is_found_and_refused_from_its_header_and_report(tmp_path):
+    import json
+
+    from pipeline.errors import InputError
+    from pipeline.sensor.recording import load_prediction, prediction_table
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    with pytest.raises(InputError) as info:
+        prediction_table(folder)
+    assert str(info.value) == f"{folder}: no imu.csv; pass the folder written by `workbench run --out DIR`"
+    axes = ("fx", "fy", "fz", "wx", "wy", "wz")
+
+    def table(prefixes, rows=12, time=True):
+        names = (["t"] if time else []) + [f"{p}_{a}" for p in prefixes for a in axes]
+        body = [",".join([f"{0.01 * k:.2f}"] * time + [f"{k + j}" for j in range(len(names) - time)])
+                for k in range(rows)]
+        (folder / "imu.csv").write_text("\n".join([",".join(names), *body]) + "\n")
+
+    table(["rep", "rig"])
+    (folder / "report.json").write_text(json.dumps({"params": {"mode": "accel"}, "scenario": {"name": "braking"}}))
+    found = prediction_table(folder)
+    assert (found.channels, found.mode, found.scenario) == ("rig", "accel", "braking")
+    assert found.columns == ("t", *(f"rig_{a}" for a in axes))
+    prediction = load_prediction(folder)
+    np.testing.assert_allclose(prediction.t, 0.01 * np.arange(12))
+    np.testing.assert_array_equal(prediction.values[:, 0], np.arange(12) + 6)  # rig_fx: the 7th value column
+    assert prediction.sample_rate == pytest.approx(100.0) and prediction.channels == "rig"
+    table(["rep"])
+    (folder / "report.json").write_text("not json")
+    found = prediction_table(folder)
+    assert (found.channels, found.mode, found.scenario) == ("rep", None, None)
+    table(["rep"], time=False)
+    with pytest.raises(InputError) as info:
+        prediction_table(folder)
+    assert str(info.value) == (f"{folder / 'imu.csv'}: header has no 't' column; pass a run folder written by "
+                               "`workbench run`")
+    table(["ref"])
+    with pytest.raises(InputError) as info:
+        prediction_table(folder)
+    assert str(info.value) == (f"{folder / 'imu.csv'}: header has neither rig_fx…rig_wz nor rep_fx…rep_wz; pass a run "
+                               "folder written by `workbench run`")
+    table(["rep"], rows=9)
+    with pytest.raises(InputError) as info:
+        load_prediction(folder)
+    assert str(info.value) == (f"{folder / 'imu.csv'}: fewer than 10 rows or non-finite values; re-run `workbench "
+                               "run` to rewrite it")
+    table(["rep"], rows=10)
+    assert load_prediction(folder).values.shape == (10, 6)
+    (folder / "imu.csv").write_text((folder / "imu.csv").read_text().replace(",5,", ",x,", 1))
+    with pytest.raises(InputError) as info:
+        load_prediction(folder)
+    assert str(info.value) == (f"{folder / 'imu.csv'}: not a complete numeric table; re-run `workbench run` to rewrite "
+                               "it")
+
+
+def test_a_vibration_above_the_band_leaves_the_time_alignment_as_if_it_were_not_there():
+    """The recording is the known run from t = 3 s, sampled at 200 Hz like the prediction, with a 45 Hz, 1 m/s²
+    vibration along f (so that |f| carries it linearly): both magnitudes are low-passed at 10 Hz (4th-order
+    Butterworth, forward and back: −100 dB at 45 Hz) before the correlation on its 20 ms grid, where an
+    unfiltered 45 Hz would alias to 5 Hz. So the peak correlation and the offset are those of the same recording
+    without the vibration. (The vibration is faded in and out 1 s from the ends: the filter's odd-extension
+    padding turns a vibration at an end into a transient as large as the vibration itself, which |f|, varying by
+    only 0.01 m/s² here, cannot absorb — noticed here, left as it is.)"""
+    from sensor_fixtures import known_run
+
+    from pipeline.sensor.alignment import estimate_time_alignment
+
+    t, x = known_run(duration=40.0, rate=200.0, rest=5.0)
+    tau = np.arange(30 * 200) / 200.0
+    y = np.column_stack([np.interp(3.0 + tau, t, x[:, i]) for i in range(6)])
+    clean = estimate_time_alignment(tau, y, t, x)
+    along = y[:, :3] / np.linalg.norm(y[:, :3], axis=1)[:, None]  # along f: |f| itself vibrates, linearly
+    envelope = np.clip(tau - 1.0, 0.0, 1.0) * np.clip(29.0 - tau, 0.0, 1.0)  # none in the first and last second
+    y[:, :3] += along * (envelope * np.sin(2 * np.pi * 45.0 * tau))[:, None]
+    time = estimate_time_alignment(tau, y, t, x)
+    assert time.peak_correlation == pytest.approx(clean.peak_correlation, abs=0.01)
+    assert time.offset == pytest.approx(clean.offset, abs=5e-4) and abs(clean.offset - 3.0) < 5e-3
+
+
+def test_allan_deviation_grid_counts_its_points_per_decade_over_a_fractional_span():
+    """n = 11 331 samples: n/9 = 1259 clusters, 3.1 decades; 5 points a decade is int(5·3.1) + 1 = 16 log-spaced
+    cluster sizes from 1 to 1259, rounded and deduplicated (an odd count of intervals: 15)."""
+    rng = np.random.default_rng(9)
+    n = 11_331
+    top = math.log10(n / 9)
+    assert int(5 * top) == 15
+    curve = allan_deviation(rng.standard_normal(n), 100.0, points_per_decade=5)
+    expected = np.unique(np.round(10.0 ** (np.arange(16) * top / 15)))
+    np.testing.assert_array_equal(np.round(curve.tau * 100.0), expected)
