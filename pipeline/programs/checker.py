@@ -45,18 +45,22 @@ if TYPE_CHECKING:  # numba (compiled inverse dynamics) and pinocchio (the robot 
     from pipeline.kinematics.robots import Robot
     from pipeline.rig.torques import TorqueResult
 
-HEAVY_MODULES = ("pipeline.kinematics.robots", "pipeline.rig.torques", "pipeline.programs.fixedtext")
+HEAVY_MODULES = ("pipeline.kinematics.robots", "pipeline.rig.torques", "pipeline.programs.fixedtext",
+                 "pipeline.programs.limitpass")
 """Modules that import pinocchio or numba, imported only where used (the robot model, the checker's compiled RNEA,
-the c4g / ur text writer): an export imports them on a thread while it reads the run's tables
-(:func:`import_modules`, issue 23)."""
+the c4g / ur text writer, the checker's limit pass): an export imports them on a thread while it reads the run's
+tables (:func:`import_modules`, issue 23)."""
 
 
 def import_modules(names: tuple[str, ...]) -> None:
-    """Import ``names`` (on a worker thread: imports hold the GIL, pyarrow's CSV parse does not)."""
+    """Import ``names`` and run the ``warm_up()`` of those that have one (on a worker thread: imports and numba's
+    first cache load hold the GIL, pyarrow's CSV parse does not)."""
     import importlib
 
     for name in names:
-        importlib.import_module(name)
+        module = importlib.import_module(name)
+        if hasattr(module, "warm_up"):
+            module.warm_up()
 
 RELATIVE_TOLERANCE = 1e-9
 
@@ -268,59 +272,49 @@ def check_program(
             candidates.append((0.0, 1, f"start: {names[j]} is already moving at t = 0 s "
                                f"({np.degrees((q[1, j] - q[0, j]) / T):.2f}°/s); the program must start at rest"))
 
-    below = q < q_min - position_tolerance
-    above = q > q_max + position_tolerance
-    hit = _first(below | above)
-    if hit is not None:
-        k, j = hit
-        limit = q_min[j] if below[k, j] else q_max[j]
-        candidates.append((k * T, 2, f"position: {names[j]} at {deg(q[k, j])} passes its limit {deg(limit)} at "
-                           f"t = {k * T:.3f} s (URDF convention; {policy.limit('position', j).source})"))
+    # checks 3-6 and the peaks in one compiled pass over q (pipeline/programs/limitpass.py: the values of the numpy
+    # formulation, bit for bit)
+    from pipeline.programs.limitpass import first_of, limit_pass
 
-    speed = np.zeros_like(q)
-    acceleration = np.zeros_like(q)
-    if n >= 2:
-        step = np.diff(q, axis=0)  # one pass; speed and acceleration below are sums and differences of it
-        allowance = v_max * T + 2 * quantum
-        change = np.diff(step, axis=0)
-        sudden = np.abs(step) > allowance
-        sudden[1:] &= np.abs(change) > allowance
-        hit = _first(sudden)
-        if hit is not None:
-            k, j = hit
-            candidates.append((k * T, 3, f"continuity: {names[j]} jumps {deg(step[k, j])} in one {T * 1e3:g} ms "
-                               f"cycle at t = {k * T:.3f} s (its speed limit allows {deg(v_max[j] * T)})"))
-        if n >= 3:
-            np.add(step[1:], step[:-1], out=speed[1:-1])
-            speed[1:-1] *= 1.0 / (2.0 * T)  # (q_{k+1} − q_{k−1}) / 2T
-            np.multiply(change, 1.0 / T**2, out=acceleration[1:-1])  # (q_{k+1} − 2 q_k + q_{k−1}) / T²
-        else:
-            speed[:] = step[0] / T
+    passed = limit_pass(q, T, q_min - position_tolerance, q_max + position_tolerance, v_max * T + 2 * quantum,
+                        v_max + speed_tolerance, a_max + acceleration_tolerance)
+    speed, acceleration = passed.speed, passed.acceleration
     # torques along the same finite differences (rows 0 and M−1 at rest, as the start/end checks demand), computed
-    # on their threads while this one checks the limits below (the compiled RNEA releases the GIL)
+    # on their threads while this one words the verdicts below (the compiled RNEA releases the GIL)
     from concurrent.futures import ThreadPoolExecutor
 
     torque_pool = ThreadPoolExecutor(max_workers=1)
     torque_parts = torque_pool.submit(program_torques, robot, payload, T, q, speed, acceleration)
     torque_pool.shutdown(wait=False)  # the thread ends with its one task
-    over_speed = np.abs(speed) > v_max + speed_tolerance
+    hit = first_of(passed.position_row)
+    if hit is not None:
+        k, j = hit
+        limit = q_min[j] if q[k, j] < q_min[j] - position_tolerance else q_max[j]
+        candidates.append((k * T, 2, f"position: {names[j]} at {deg(q[k, j])} passes its limit {deg(limit)} at "
+                           f"t = {k * T:.3f} s (URDF convention; {policy.limit('position', j).source})"))
+    hit = first_of(passed.jump_row)
+    if hit is not None:
+        k, j = hit
+        candidates.append((k * T, 3, f"continuity: {names[j]} jumps {deg(q[k + 1, j] - q[k, j])} in one "
+                           f"{T * 1e3:g} ms cycle at t = {k * T:.3f} s (its speed limit allows {deg(v_max[j] * T)})"))
     refuses = policy.hard_mask("velocity", "checker")
-    hit = _first(over_speed & refuses)
-    warnings += _estimate_warnings(policy, "velocity", over_speed & ~refuses, speed, T)
+    hit = first_of(passed.speed_row, refuses)
+    warnings += _estimate_warnings(policy, "velocity", (passed.speed_row >= 0) & ~refuses, passed.peak_speed,
+                                   passed.peak_speed_row, T)
     if hit is not None:
         k, j = hit
         candidates.append((k * T, 4, f"speed: {names[j]} moves at {np.degrees(speed[k, j]):.2f}°/s at t = "
                            f"{k * T:.3f} s, over its limit {np.degrees(v_max[j]):.2f}°/s "
                            f"({policy.limit('velocity', j).source})"))
-    over_acceleration = np.abs(acceleration) > a_max + acceleration_tolerance
     refuses = policy.hard_mask("acceleration", "checker")
-    hit = _first(over_acceleration & refuses)
+    hit = first_of(passed.acceleration_row, refuses)
     if hit is not None:
         k, j = hit
         candidates.append((k * T, 5, f"acceleration: {names[j]} accelerates at {np.degrees(acceleration[k, j]):.1f}"
                            f"°/s² at t = {k * T:.3f} s, over its limit {np.degrees(a_max[j]):.1f}°/s² "
                            f"({_why_hard(policy, j)})"))
-    warnings += _estimate_warnings(policy, "acceleration", over_acceleration & ~refuses, acceleration, T)
+    warnings += _estimate_warnings(policy, "acceleration", (passed.acceleration_row >= 0) & ~refuses,
+                                   passed.peak_acceleration, passed.peak_acceleration_row, T)
 
     offset = np.abs(q[-1] - home)
     end_time = (n - 1) * T
@@ -358,9 +352,8 @@ def check_program(
     peak_torque, peak_torque_time = _joined_peaks([(part.peak, part.peak_time) for _, part in parts])
     payload_peak, _ = _joined_peaks([(part.payload_peak, part.payload_peak_time) for _, part in parts])
 
-    peak_speed = np.max(np.abs(speed), axis=0)
-    peak_acceleration = np.max(np.abs(acceleration), axis=0)
-    margin = np.minimum(np.min(q, axis=0) - q_min, q_max - np.max(q, axis=0))
+    peak_speed, peak_acceleration = passed.peak_speed, passed.peak_acceleration
+    margin = np.minimum(passed.q_min - q_min, q_max - passed.q_max)
     violation = None
     if candidates:
         violation = min(candidates, key=lambda c: (c[0], c[1]))[2]
@@ -394,16 +387,16 @@ def _why_hard(policy: LimitPolicy, joint: int) -> str:
     return f"{limit.source}; {limit.reason}"
 
 
-def _estimate_warnings(policy: LimitPolicy, kind: LimitKind, over: np.ndarray, values: np.ndarray,
-                       period: float) -> list[str]:
-    """One warning per joint whose estimated ``kind`` limit is exceeded but does not refuse: its peak, when, and
-    the estimate with its source."""
+def _estimate_warnings(policy: LimitPolicy, kind: LimitKind, over: np.ndarray, peaks: np.ndarray,
+                       peak_rows: np.ndarray, period: float) -> list[str]:
+    """One warning per joint whose estimated ``kind`` limit is exceeded but does not refuse (``over``, per joint):
+    its peak (``peaks`` at ``peak_rows``), when, and the estimate with its source."""
     unit, label = {"velocity": ("°/s", "speed"), "acceleration": ("°/s²", "acceleration")}[kind]
     out = []
-    for j in np.flatnonzero(over.any(axis=0)):
+    for j in np.flatnonzero(over):
         limit = policy.limit(kind, int(j))
-        k = int(np.argmax(np.abs(values[:, j])))
-        peak, estimate = abs(float(values[k, j])), float(limit.value or np.inf)
+        k = int(peak_rows[j])
+        peak, estimate = float(peaks[j]), float(limit.value or np.inf)
         out.append(f"{label}: {limit.joint_name} peaks at {np.degrees(peak):.1f}{unit} at t = {k * period:.3f} s, "
                    f"{100 * peak / estimate:.0f} % of its estimated limit {np.degrees(estimate):.1f}{unit} "
                    f"({limit.source}): a warning, not a refusal; {limit.reason}")

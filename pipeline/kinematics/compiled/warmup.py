@@ -28,3 +28,6 @@ def warm_up() -> None:
     from pipeline.evaluation.zerophase import butterworth, zero_phase
 
     zero_phase(butterworth(4, 10.0, "low", 500.0), np.zeros(64))  # the metrics' zero-phase filter kernel
+    from pipeline.programs.limitpass import warm_up as warm_up_limit_pass
+
+    warm_up_limit_pass()  # the program checker's limit pass (every export)
