@@ -163,6 +163,11 @@ def predict_rig(
     )
 
 
+SPLIT_TORQUE_SAMPLES = 8_192
+"""From this many samples a block's torques are computed in two halves on two threads (below, the threads cost
+more than they save)."""
+
+
 def _sensor_and_torques(
     robot: Robot, t: np.ndarray, actual: np.ndarray, period: float, params: RigParams, keep_series: bool = True,
 ) -> tuple[SensorReadings, TorqueResult]:
@@ -181,11 +186,19 @@ def _sensor_and_torques(
         readings[block, :3] = imu.specific_force
         readings[block, 3:] = imu.angular_rate
 
-    # the IMU of a block on a second thread while this one computes its torques: both compiled kernels release
-    # the GIL (virtual_imu_kernel, rnea_kernel), each block's values are those of the serial loop
-    with ThreadPoolExecutor(max_workers=1) as pool:
+    # the IMU of a block and the torques of its first half on two worker threads while this one computes the
+    # torques of its second half: the compiled kernels release the GIL (virtual_imu_kernel, rnea_kernel; the RNEA
+    # costs about three times the IMU), every sample's values are those of the serial loop and the halves are
+    # recorded in time order (the same peaks and peak times)
+    with ThreadPoolExecutor(max_workers=2) as pool:
         for block, velocity, acceleration in derivative_blocks(actual, period, CHUNK):
             sensing = pool.submit(sense, block, velocity, acceleration)
-            torques.add(block.start, actual[block], velocity, acceleration)
+            rows = actual[block]
+            half = rows.shape[0] // 2 if rows.shape[0] >= SPLIT_TORQUE_SAMPLES else 0
+            first = pool.submit(torques.compute, rows[:half], velocity[:half], acceleration[:half]) if half else None
+            second = torques.compute(rows[half:], velocity[half:], acceleration[half:])
+            if first is not None:
+                torques.record(block.start, *first.result())
+            torques.record(block.start + half, *second)
             sensing.result()
     return SensorReadings(t, _read_only(readings)), torques.result(t)

@@ -189,13 +189,25 @@ class TorqueAccumulator:
 
     def add(self, start: int, q: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> None:
         """Torques of the samples ``start`` … ``start + len(q) - 1``."""
-        block = slice(start, start + q.shape[0])
+        self.record(start, *self.compute(q, velocity, acceleration))
+
+    def compute(self, q: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(payload share, arm's own share or None for a massless arm) of the samples (q, q̇, q̈): nothing is
+        recorded, so blocks may be computed on several threads (the compiled RNEA releases the GIL) and then
+        :meth:`record`-ed in time order."""
         if self.arm_has_inertia and self.chain is not None:  # one pass of the motion recursion for both
             payload_block, total_block = inverse_dynamics_fast_many(
                 self.chain, (self.payload_model, self.robot.model), q, velocity, acceleration)
         else:
             payload_block = self._rnea(self.payload_model, q, velocity, acceleration)
             total_block = self._rnea(self.robot.model, q, velocity, acceleration) if self.arm_has_inertia else None
+        return payload_block, total_block
+
+    def record(self, start: int, payload_block: np.ndarray, total_block: np.ndarray | None) -> None:
+        """Peaks (and series) of a block from :meth:`compute` starting at sample ``start``; blocks in time order
+        (the first occurrence of a peak wins, as over the whole series)."""
+        block = slice(start, start + payload_block.shape[0])
         self.payload_peaks.update(start, payload_block)
         if self.keep_series:
             self.payload_only[block] = payload_block
