@@ -34,6 +34,7 @@ from pipeline.kinematics.robots import Robot, load_robot
 from pipeline.kinematics.room import room_to_move, with_neutral_pose
 from pipeline.kinematics.types import ImuResult
 from pipeline.memory import release_free_memory
+from pipeline.rig.defaults import resolve_model
 from pipeline.rig.evaluation import RigResult, evaluate_rig
 from pipeline.rig.prediction import RigPrediction, predict_rig
 from pipeline.scenario.runs import Scenario, make_scenario
@@ -323,10 +324,9 @@ class StagedPipeline:
         self._release_memory = False  # of the run in progress: a long one-shot run trims the heap between stages
 
     def _stage(self, name: str, key: Any, compute: Callable[[], Any], timings: dict[str, float]) -> Any:
-        cached = self._cache.get(name)
-        if cached is not None and cached[0] == key:
+        if self._cached(name, key):
             timings[name] = 0.0
-            return cached[1]
+            return self._cache[name][1]
         if self._progress is not None:
             self._progress(name, 0.0)
         start = time.perf_counter()
@@ -341,6 +341,40 @@ class StagedPipeline:
         if self.retain:
             self._cache[name] = (key, value)
         return value
+
+    def _cached(self, name: str, key: Any) -> bool:
+        """Is stage ``name``'s last output the one for ``key``?"""
+        cached = self._cache.get(name)
+        return cached is not None and cached[0] == key
+
+    def _stages_together(self, beside: tuple[str, Any, Callable[[], Any]], main: tuple[str, Any, Callable[[], Any]],
+                         timings: dict[str, float]) -> tuple[Any, Any]:
+        """Two independent stages at once, each a (name, key, compute): ``beside`` on a worker thread (its compiled
+        kernels and numpy release the GIL), ``main`` on this one through :meth:`_stage`. Every progress report comes
+        from this thread (a GUI's callback may raise to cancel): ``beside`` 0 before, 1 once both are done.
+        Returns (beside's output, main's output)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        name, key, compute = beside
+        timings[name] = 0.0  # the stages' order in the timings stays that of STAGES
+        if self._progress is not None:
+            self._progress(name, 0.0)
+
+        def timed() -> tuple[Any, float]:
+            start = time.perf_counter()
+            value = compute()
+            return value, time.perf_counter() - start
+
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            future = pool.submit(timed)
+            value = self._stage(*main, timings)
+            beside_value, seconds = future.result()
+        timings[name] = seconds
+        if self._progress is not None:
+            self._progress(name, 1.0)
+        if self.retain:
+            self._cache[name] = (key, beside_value)
+        return beside_value, value
 
     def run(
         self,
@@ -445,16 +479,24 @@ class StagedPipeline:
             )
             return imu, readings, joints
 
-        imu, reproduced, joints = self._stage("imu", (clik, trim_steps), compute_imu, timings)
-        if not self.retain:  # the joint metrics have read the CLIK's tracking record: display only from here on
-            clik = _display_clik(clik, self.keep_display)
-        rig_prediction: RigPrediction = self._stage(
-            "rig",
-            (clik, robot, params.rig),
-            lambda: predict_rig(robot, clik.t, clik.q, params.clik.period, params.rig, imu,
-                                keep_torque_series=self.retain),  # a one-shot run plots nothing: peaks only
-            timings,
-        )
+        def compute_rig(ideal_imu: ImuResult | None) -> RigPrediction:
+            return predict_rig(robot, clik.t, clik.q, params.clik.period, params.rig, ideal_imu,
+                               keep_torque_series=self.retain)  # a one-shot run plots nothing: peaks only
+
+        imu_key, rig_key = (clik, trim_steps), (clik, robot, params.rig)
+        # a rig model's prediction does not read the ideal IMU: both stages at once, unless one is cached or the run
+        # is long (its tracking record would then stay beside the rig stage's arrays: the hour's memory budget)
+        if (resolve_model(params.rig, robot.spec.name, robot.model.nv).model is not None and not self._release_memory
+                and not self._cached("imu", imu_key) and not self._cached("rig", rig_key)):
+            (imu, reproduced, joints), rig_prediction = self._stages_together(
+                ("imu", imu_key, compute_imu), ("rig", rig_key, lambda: compute_rig(None)), timings)
+            if not self.retain:
+                clik = _display_clik(clik, self.keep_display)
+        else:
+            imu, reproduced, joints = self._stage("imu", imu_key, compute_imu, timings)
+            if not self.retain:  # the joint metrics have read the CLIK's tracking record: display only from here on
+                clik = _display_clik(clik, self.keep_display)
+            rig_prediction = self._stage("rig", (clik, robot, params.rig), lambda: compute_rig(imu), timings)
 
         def compute_metrics() -> tuple[np.ndarray, MetricsResult, RigResult]:
             reference = reference_on_grid(scenario, clik.t, params.metrics.band_hz, scenario_readings)
