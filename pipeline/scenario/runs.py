@@ -690,6 +690,12 @@ def make_scenario(name: str, sample_rate: float = 500.0, seed: int = 0, duration
     return builder(float(sample_rate), int(seed), duration)
 
 
+THREADED_RESAMPLE = (20_000, 1_000_000)
+"""Input samples from which :func:`resample` converts the four channels on two threads (the same values), and up to
+which: a longer run (an hour at 1 kHz) converts one channel at a time, so that two channels' filter temporaries
+(~0.1 GB each) never add to its memory peak."""
+
+
 def resample(scenario: Scenario, sample_rate: float) -> Scenario:
     """Resample every channel to ``sample_rate`` with anti-aliasing.
 
@@ -735,6 +741,13 @@ def resample(scenario: Scenario, sample_rate: float) -> Scenario:
                          "method": f"resample_poly {ratio.numerator}/{ratio.denominator}" if exact
                          else "Butterworth low-pass + linear interpolation"}
     info["sample_rate_hz"] = sample_rate
-    return Scenario(name=scenario.name, t=t_new, specific_force=convert(scenario.specific_force),
-                    angular_rate=convert(scenario.angular_rate), speed=convert(scenario.speed),
-                    attitude=convert(scenario.attitude), description=scenario.description, info=info)
+    channels = (scenario.specific_force, scenario.angular_rate, scenario.speed, scenario.attitude)
+    if THREADED_RESAMPLE[0] <= scenario.n < THREADED_RESAMPLE[1]:  # scipy's polyphase filter releases the GIL
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            force, rate, speed, attitude = pool.map(convert, channels)
+    else:
+        force, rate, speed, attitude = (convert(array) for array in channels)
+    return Scenario(name=scenario.name, t=t_new, specific_force=force, angular_rate=rate, speed=speed,
+                    attitude=attitude, description=scenario.description, info=info)

@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.scenario.carbody_kernel import carbody_kernel
+
 RAIL_SPACING = 1.5
 """Distance between the rail running circles for 1435 mm standard gauge, m (EN 13803 uses 1500 mm to convert
 cant in mm to an angle)."""
@@ -173,37 +175,6 @@ class MotionBlock:
     yaw: tuple[np.ndarray, np.ndarray]  # ψ_v, ψ̇_v
 
 
-def rotate_to_body(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray,
-                   vec: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-    """Rᵀ·vec for R = Rz(ψ) Ry(θ) Rx(φ), vectorised; returns (N, 3)."""
-    cps, sps = np.cos(psi), np.sin(psi)
-    x1 = cps * vec[0] + sps * vec[1]
-    y1 = -sps * vec[0] + cps * vec[1]
-    z1 = vec[2]
-    cth, sth = np.cos(theta), np.sin(theta)
-    x2 = cth * x1 - sth * z1
-    z2 = sth * x1 + cth * z1
-    cph, sph = np.cos(phi), np.sin(phi)
-    out = np.empty((len(phi), 3))
-    out[:, 0] = x2
-    out[:, 1] = cph * y1 + sph * z2
-    out[:, 2] = -sph * y1 + cph * z2
-    return out
-
-
-def euler_rates_to_body(phi: np.ndarray, theta: np.ndarray, rates: tuple[np.ndarray, np.ndarray, np.ndarray]
-                        ) -> np.ndarray:
-    """ω^R = E(φ, θ)·(φ̇, θ̇, ψ̇) (see module docstring); returns (N, 3)."""
-    d_phi, d_theta, d_psi = rates
-    cph, sph = np.cos(phi), np.sin(phi)
-    cth, sth = np.cos(theta), np.sin(theta)
-    out = np.empty((len(phi), 3))
-    out[:, 0] = d_phi - sth * d_psi
-    out[:, 1] = cph * d_theta + sph * cth * d_psi
-    out[:, 2] = -sph * d_theta + cph * cth * d_psi
-    return out
-
-
 def carbody_kinematics(track: Track, block: MotionBlock, gravity: float
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Specific force (N,3), angular rate (N,3) and attitude (N,3) of the carbody for one block (exact)."""
@@ -215,29 +186,19 @@ def carbody_kinematics(track: Track, block: MotionBlock, gravity: float
     d_theta_t = track.pitch.slope(s)
     phi_t, d_phi_t = track.roll(s)
 
-    cth, sth = np.cos(theta_t), np.sin(theta_t)
-    cps, sps = np.cos(psi_t), np.sin(psi_t)
-    v2 = v * v
-    # c̈ = a·T + v²(θ'·∂T/∂θ + κ·∂T/∂ψ)
-    acc_x = a * cth * cps + v2 * (d_theta_t * (-sth * cps) + kappa * (-cth * sps))
-    acc_y = a * cth * sps + v2 * (d_theta_t * (-sth * sps) + kappa * (cth * cps))
-    acc_z = -a * sth + v2 * (d_theta_t * (-cth))
-    # lateral (horizontal normal) and vertical vibration displacements
-    y, dy, ddy = block.lateral
-    z, _dz, ddz = block.vertical
-    yaw_rate_t = v * kappa
-    yaw_acc_t = a * kappa + v2 * d_kappa
-    coef_u = -2.0 * dy * yaw_rate_t - y * yaw_acc_t  # along u_h = (cos ψ, sin ψ, 0)
-    coef_n = ddy - y * yaw_rate_t * yaw_rate_t  # along n_h = (−sin ψ, cos ψ, 0)
-    acc_x = acc_x + coef_u * cps - coef_n * sps
-    acc_y = acc_y + coef_u * sps + coef_n * cps
-    acc_z = acc_z + ddz
-
+    # the transcendental functions on whole arrays here (NumPy's), the arithmetic in one compiled pass (the same
+    # operations in the same order as the NumPy expressions they replace: pipeline/scenario/carbody_kernel.py)
     phi = phi_t + block.roll[0]
     theta = theta_t + block.pitch[0]
     psi = psi_t + block.yaw[0]
-    specific_force = rotate_to_body(phi, theta, psi, (acc_x, acc_y, acc_z + gravity))
-    rates = (d_phi_t * v + block.roll[1], d_theta_t * v + block.pitch[1], yaw_rate_t + block.yaw[1])
-    angular_rate = euler_rates_to_body(phi, theta, rates)
+    n = len(s)
+    specific_force = np.empty((n, 3))
+    angular_rate = np.empty((n, 3))
+    y, dy, ddy = block.lateral
+    columns = [v, a, kappa, d_kappa, d_theta_t, d_phi_t, np.cos(theta_t), np.sin(theta_t), np.cos(psi_t),
+               np.sin(psi_t), y, dy, ddy, block.vertical[2], block.roll[1], block.pitch[1], block.yaw[1],
+               np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)]
+    carbody_kernel(*(np.ascontiguousarray(np.broadcast_to(c, (n,)), dtype=np.float64) for c in columns),
+                   float(gravity), specific_force, angular_rate)
     attitude = np.column_stack([phi, theta, psi])
     return specific_force, angular_rate, attitude
