@@ -15,7 +15,7 @@ import numpy as np
 
 from pipeline.arrays import readonly_view
 from pipeline.scenario.speed_kernel import ACCELERATE, BRAKE, CRUISE, DWELL, speed_kernel
-from pipeline.scenario.vibration_kernel import evaluate_channels
+from pipeline.scenario.vibration_kernel import ANCHOR_SAMPLES, evaluate_channels
 
 GRAVITY = 9.81
 """Standard gravity used throughout the project, m/s² (pinocchio's default ``model.gravity``)."""
@@ -121,6 +121,9 @@ s, v, a, jerk are mutually consistent at any output rate."""
 
 BLOCK_SAMPLES = 1 << 18
 """Samples evaluated per block (bounds memory for the one-hour run)."""
+
+SPLIT_SAMPLES = 20_000
+"""From this many samples a block is evaluated in two halves on two threads (:func:`_build_run`)."""
 
 MIN_PHYSICAL_RATE = 200.0
 """Below this output rate a physical run is generated at 1 kHz and resampled (anti-aliased)."""
@@ -323,18 +326,33 @@ def _build_run(name: str, track: Track, t_dyn: np.ndarray, v_dyn: np.ndarray, vi
     angular_rate = np.empty((n, 3))
     attitude = np.empty((n, 3))
     speed = np.empty(n)
-    for start in range(0, n, BLOCK_SAMPLES):
-        stop = min(n, start + BLOCK_SAMPLES)
-        tb = t[start:stop]
+    def evaluate(rows: slice) -> None:
+        tb = t[rows]
         s, v, a, jerk = distance_spline(tb), speed_spline(tb), acceleration_spline(tb), jerk_spline(tb)
         vib = vibration.evaluate(tb, s, v, a, jerk)
         block = MotionBlock(s=s, v=v, a=a, lateral=vib["lateral"], vertical=vib["vertical"],
                             roll=vib["roll"][:2], pitch=vib["pitch"][:2], yaw=vib["yaw"][:2])
         f_block, w_block, att_block = carbody_kinematics(track, block, GRAVITY)
-        specific_force[start:stop] = f_block
-        angular_rate[start:stop] = w_block
-        attitude[start:stop] = att_block
-        speed[start:stop] = v
+        specific_force[rows] = f_block
+        angular_rate[rows] = w_block
+        attitude[rows] = att_block
+        speed[rows] = v
+
+    # each block in two halves on two threads (the splines, the vibration kernel, NumPy's trigonometry and the
+    # carbody kernel release the GIL), split at a multiple of the vibration's anchor spacing so that every sample
+    # is anchored and rotated as in one pass over the block: the same values
+    pieces = []
+    for start in range(0, n, BLOCK_SAMPLES):
+        stop = min(n, start + BLOCK_SAMPLES)
+        middle = start + (stop - start) // 2 // ANCHOR_SAMPLES * ANCHOR_SAMPLES
+        pieces += [slice(start, middle), slice(middle, stop)] if stop - start >= SPLIT_SAMPLES else [slice(start, stop)]
+    if len(pieces) == 1:
+        evaluate(pieces[0])
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            list(pool.map(evaluate, pieces))
     info = dict(info)
     info.setdefault("sample_rate_hz", sample_rate)
     return Scenario(name=name, t=t, specific_force=specific_force, angular_rate=angular_rate, speed=speed,
