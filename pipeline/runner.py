@@ -349,32 +349,34 @@ class StagedPipeline:
 
     def _stages_together(self, beside: tuple[str, Any, Callable[[], Any]], main: tuple[str, Any, Callable[[], Any]],
                          timings: dict[str, float]) -> tuple[Any, Any]:
-        """Two independent stages at once, each a (name, key, compute): ``beside`` on a worker thread (its compiled
-        kernels and numpy release the GIL), ``main`` on this one through :meth:`_stage`. Every progress report comes
-        from this thread (a GUI's callback may raise to cancel): ``beside`` 0 before, 1 once both are done.
-        Returns (beside's output, main's output)."""
+        """Two independent stages at once, each a (name, key, compute), neither cached: ``beside`` (the earlier in
+        STAGES) on a worker thread (its compiled kernels and numpy release the GIL), ``main`` on this one. Every
+        progress report comes from this thread (a GUI's callback may raise to cancel) and in STAGES order: ``beside``
+        0 before, then once both are done ``beside`` 1, ``main`` 0 and 1 (a progress bar never goes back). Each
+        stage's timing is its own compute's. Returns (beside's output, main's output)."""
         from concurrent.futures import ThreadPoolExecutor
 
-        name, key, compute = beside
-        timings[name] = 0.0  # the stages' order in the timings stays that of STAGES
-        if self._progress is not None:
-            self._progress(name, 0.0)
-
-        def timed() -> tuple[Any, float]:
+        def timed(compute: Callable[[], Any]) -> tuple[Any, float]:
             start = time.perf_counter()
             value = compute()
             return value, time.perf_counter() - start
 
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            future = pool.submit(timed)
-            value = self._stage(*main, timings)
-            beside_value, seconds = future.result()
-        timings[name] = seconds
         if self._progress is not None:
-            self._progress(name, 1.0)
-        if self.retain:
-            self._cache[name] = (key, beside_value)
-        return beside_value, value
+            self._progress(beside[0], 0.0)
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            future = pool.submit(timed, beside[2])
+            main_value, main_seconds = timed(main[2])
+            beside_value, beside_seconds = future.result()
+        for (name, key, _), value, seconds in ((beside, beside_value, beside_seconds),
+                                               (main, main_value, main_seconds)):
+            timings[name] = seconds
+            if self._progress is not None:
+                if name == main[0]:
+                    self._progress(name, 0.0)
+                self._progress(name, 1.0)
+            if self.retain:
+                self._cache[name] = (key, value)
+        return beside_value, main_value
 
     def run(
         self,
