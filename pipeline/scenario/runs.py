@@ -122,8 +122,11 @@ s, v, a, jerk are mutually consistent at any output rate."""
 BLOCK_SAMPLES = 1 << 18
 """Samples evaluated per block (bounds memory for the one-hour run)."""
 
-SPLIT_SAMPLES = 20_000
-"""From this many samples a block is evaluated in two halves on two threads (:func:`_build_run`)."""
+THREADED_SAMPLES = (20_000, 1_000_000)
+"""Runs of this many output samples, from the first up to the second, are generated on two threads (each block in
+two halves: :func:`_build_run`) and resampled on two (the four channels: :func:`resample`), with the same values.
+A longer run (an hour at 1 kHz) stays on one thread: the worker threads' malloc arenas would keep ~0.1 GB of freed
+temporaries beside its arrays (measured: the hour's peak RSS 1.43 → 1.48 GiB with threaded generation)."""
 
 MIN_PHYSICAL_RATE = 200.0
 """Below this output rate a physical run is generated at 1 kHz and resampled (anti-aliased)."""
@@ -345,7 +348,8 @@ def _build_run(name: str, track: Track, t_dyn: np.ndarray, v_dyn: np.ndarray, vi
     for start in range(0, n, BLOCK_SAMPLES):
         stop = min(n, start + BLOCK_SAMPLES)
         middle = start + (stop - start) // 2 // ANCHOR_SAMPLES * ANCHOR_SAMPLES
-        pieces += [slice(start, middle), slice(middle, stop)] if stop - start >= SPLIT_SAMPLES else [slice(start, stop)]
+        threaded = THREADED_SAMPLES[0] <= stop - start and n < THREADED_SAMPLES[1]
+        pieces += [slice(start, middle), slice(middle, stop)] if threaded else [slice(start, stop)]
     if len(pieces) == 1:
         evaluate(pieces[0])
     else:
@@ -708,12 +712,6 @@ def make_scenario(name: str, sample_rate: float = 500.0, seed: int = 0, duration
     return builder(float(sample_rate), int(seed), duration)
 
 
-THREADED_RESAMPLE = (20_000, 1_000_000)
-"""Input samples from which :func:`resample` converts the four channels on two threads (the same values), and up to
-which: a longer run (an hour at 1 kHz) converts one channel at a time, so that two channels' filter temporaries
-(~0.1 GB each) never add to its memory peak."""
-
-
 def resample(scenario: Scenario, sample_rate: float) -> Scenario:
     """Resample every channel to ``sample_rate`` with anti-aliasing.
 
@@ -760,7 +758,7 @@ def resample(scenario: Scenario, sample_rate: float) -> Scenario:
                          else "Butterworth low-pass + linear interpolation"}
     info["sample_rate_hz"] = sample_rate
     channels = (scenario.specific_force, scenario.angular_rate, scenario.speed, scenario.attitude)
-    if THREADED_RESAMPLE[0] <= scenario.n < THREADED_RESAMPLE[1]:  # scipy's polyphase filter releases the GIL
+    if THREADED_SAMPLES[0] <= scenario.n < THREADED_SAMPLES[1]:  # scipy's polyphase filter releases the GIL
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(max_workers=2) as pool:
