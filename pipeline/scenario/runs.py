@@ -329,6 +329,7 @@ def _build_run(name: str, track: Track, t_dyn: np.ndarray, v_dyn: np.ndarray, vi
     angular_rate = np.empty((n, 3))
     attitude = np.empty((n, 3))
     speed = np.empty(n)
+
     def evaluate(rows: slice) -> None:
         tb = t[rows]
         s, v, a, jerk = distance_spline(tb), speed_spline(tb), acceleration_spline(tb), jerk_spline(tb)
@@ -341,22 +342,21 @@ def _build_run(name: str, track: Track, t_dyn: np.ndarray, v_dyn: np.ndarray, vi
         attitude[rows] = att_block
         speed[rows] = v
 
-    # each block in two halves on two threads (the splines, the vibration kernel, NumPy's trigonometry and the
-    # carbody kernel release the GIL), split at a multiple of the vibration's anchor spacing so that every sample
-    # is anchored and rotated as in one pass over the block: the same values
-    pieces = []
-    for start in range(0, n, BLOCK_SAMPLES):
-        stop = min(n, start + BLOCK_SAMPLES)
-        middle = start + (stop - start) // 2 // ANCHOR_SAMPLES * ANCHOR_SAMPLES
-        threaded = THREADED_SAMPLES[0] <= stop - start and n < THREADED_SAMPLES[1]
-        pieces += [slice(start, middle), slice(middle, stop)] if threaded else [slice(start, stop)]
-    if len(pieces) == 1:
-        evaluate(pieces[0])
-    else:
+    # a run of THREADED_SAMPLES: each block in two halves on two threads (the splines, the vibration kernel, NumPy's
+    # trigonometry and the carbody kernel release the GIL), split at a multiple of the vibration's anchor spacing so
+    # that every sample is anchored and rotated as in one pass over the block: the same values
+    blocks = [slice(start, min(n, start + BLOCK_SAMPLES)) for start in range(0, n, BLOCK_SAMPLES)]
+    if THREADED_SAMPLES[0] <= n < THREADED_SAMPLES[1]:
         from concurrent.futures import ThreadPoolExecutor
 
+        middles = [block.start + (block.stop - block.start) // 2 // ANCHOR_SAMPLES * ANCHOR_SAMPLES for block in blocks]
+        halves = [half for block, middle in zip(blocks, middles, strict=True)
+                  for half in (slice(block.start, middle), slice(middle, block.stop))]
         with ThreadPoolExecutor(max_workers=2) as pool:
-            list(pool.map(evaluate, pieces))
+            list(pool.map(evaluate, halves))
+    else:  # one block at a time, on this thread
+        for block in blocks:
+            evaluate(block)
     info = dict(info)
     info.setdefault("sample_rate_hz", sample_rate)
     return Scenario(name=name, t=t, specific_force=specific_force, angular_rate=angular_rate, speed=speed,
