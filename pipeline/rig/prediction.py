@@ -163,9 +163,10 @@ def predict_rig(
     )
 
 
-SPLIT_TORQUE_SAMPLES = 8_192
-"""From this many samples a block's torques are computed in two halves on two threads (below, the threads cost
-more than they save)."""
+SPLIT_TORQUE_SAMPLES = (8_192, 1_000_000)
+"""A block of at least the first many samples, of a run of fewer than the second, has its torques computed in two
+halves on two threads (below, the threads cost more than they save; above, an hour-long run, the second worker's
+malloc arena kept freed blocks beside the metrics' arrays: its peak RSS 1.44 → 1.50 GiB, traced under load)."""
 
 
 def _sensor_and_torques(
@@ -194,7 +195,8 @@ def _sensor_and_torques(
         for block, velocity, acceleration in derivative_blocks(actual, period, CHUNK):
             sensing = pool.submit(sense, block, velocity, acceleration)
             rows = actual[block]
-            half = rows.shape[0] // 2 if rows.shape[0] >= SPLIT_TORQUE_SAMPLES else 0
+            split = rows.shape[0] >= SPLIT_TORQUE_SAMPLES[0] and samples < SPLIT_TORQUE_SAMPLES[1]
+            half = rows.shape[0] // 2 if split else 0
             first = pool.submit(torques.compute, rows[:half], velocity[:half], acceleration[:half]) if half else None
             second = torques.compute(rows[half:], velocity[half:], acceleration[half:])
             if first is not None:
