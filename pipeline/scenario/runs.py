@@ -15,7 +15,7 @@ import numpy as np
 
 from pipeline.arrays import readonly_view
 from pipeline.scenario.speed_kernel import ACCELERATE, BRAKE, CRUISE, DWELL, speed_kernel
-from pipeline.scenario.vibration_kernel import evaluate_channels
+from pipeline.scenario.vibration_kernel import ANCHOR_SAMPLES, evaluate_channels
 
 GRAVITY = 9.81
 """Standard gravity used throughout the project, m/s² (pinocchio's default ``model.gravity``)."""
@@ -121,6 +121,12 @@ s, v, a, jerk are mutually consistent at any output rate."""
 
 BLOCK_SAMPLES = 1 << 18
 """Samples evaluated per block (bounds memory for the one-hour run)."""
+
+THREADED_SAMPLES = (20_000, 1_000_000)
+"""Runs of this many output samples, from the first up to the second, are generated on two threads (each block in
+two halves: :func:`_build_run`) and resampled on two (the four channels: :func:`resample`), with the same values.
+A longer run (an hour at 1 kHz) stays on one thread: the worker threads' malloc arenas would keep ~0.1 GB of freed
+temporaries beside its arrays (measured: the hour's peak RSS 1.43 → 1.48 GiB with threaded generation)."""
 
 MIN_PHYSICAL_RATE = 200.0
 """Below this output rate a physical run is generated at 1 kHz and resampled (anti-aliased)."""
@@ -323,18 +329,34 @@ def _build_run(name: str, track: Track, t_dyn: np.ndarray, v_dyn: np.ndarray, vi
     angular_rate = np.empty((n, 3))
     attitude = np.empty((n, 3))
     speed = np.empty(n)
-    for start in range(0, n, BLOCK_SAMPLES):
-        stop = min(n, start + BLOCK_SAMPLES)
-        tb = t[start:stop]
+
+    def evaluate(rows: slice) -> None:
+        tb = t[rows]
         s, v, a, jerk = distance_spline(tb), speed_spline(tb), acceleration_spline(tb), jerk_spline(tb)
         vib = vibration.evaluate(tb, s, v, a, jerk)
         block = MotionBlock(s=s, v=v, a=a, lateral=vib["lateral"], vertical=vib["vertical"],
                             roll=vib["roll"][:2], pitch=vib["pitch"][:2], yaw=vib["yaw"][:2])
         f_block, w_block, att_block = carbody_kinematics(track, block, GRAVITY)
-        specific_force[start:stop] = f_block
-        angular_rate[start:stop] = w_block
-        attitude[start:stop] = att_block
-        speed[start:stop] = v
+        specific_force[rows] = f_block
+        angular_rate[rows] = w_block
+        attitude[rows] = att_block
+        speed[rows] = v
+
+    # a run of THREADED_SAMPLES: each block in two halves on two threads (the splines, the vibration kernel, NumPy's
+    # trigonometry and the carbody kernel release the GIL), split at a multiple of the vibration's anchor spacing so
+    # that every sample is anchored and rotated as in one pass over the block: the same values
+    blocks = [slice(start, min(n, start + BLOCK_SAMPLES)) for start in range(0, n, BLOCK_SAMPLES)]
+    if THREADED_SAMPLES[0] <= n < THREADED_SAMPLES[1]:
+        from concurrent.futures import ThreadPoolExecutor
+
+        middles = [block.start + (block.stop - block.start) // 2 // ANCHOR_SAMPLES * ANCHOR_SAMPLES for block in blocks]
+        halves = [half for block, middle in zip(blocks, middles, strict=True)
+                  for half in (slice(block.start, middle), slice(middle, block.stop))]
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            list(pool.map(evaluate, halves))
+    else:  # one block at a time, on this thread
+        for block in blocks:
+            evaluate(block)
     info = dict(info)
     info.setdefault("sample_rate_hz", sample_rate)
     return Scenario(name=name, t=t, specific_force=specific_force, angular_rate=angular_rate, speed=speed,
@@ -735,6 +757,13 @@ def resample(scenario: Scenario, sample_rate: float) -> Scenario:
                          "method": f"resample_poly {ratio.numerator}/{ratio.denominator}" if exact
                          else "Butterworth low-pass + linear interpolation"}
     info["sample_rate_hz"] = sample_rate
-    return Scenario(name=scenario.name, t=t_new, specific_force=convert(scenario.specific_force),
-                    angular_rate=convert(scenario.angular_rate), speed=convert(scenario.speed),
-                    attitude=convert(scenario.attitude), description=scenario.description, info=info)
+    channels = (scenario.specific_force, scenario.angular_rate, scenario.speed, scenario.attitude)
+    if THREADED_SAMPLES[0] <= scenario.n < THREADED_SAMPLES[1]:  # scipy's polyphase filter releases the GIL
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            force, rate, speed, attitude = pool.map(convert, channels)
+    else:
+        force, rate, speed, attitude = (convert(array) for array in channels)
+    return Scenario(name=scenario.name, t=t_new, specific_force=force, angular_rate=rate, speed=speed,
+                    attitude=attitude, description=scenario.description, info=info)
