@@ -25,6 +25,7 @@ from pipeline.errors import InputError
 from pipeline.limits import MAX_CSV_LINE_CHARS, MAX_INPUT_SAMPLES, excerpt
 from pipeline.scenario.runs import GRAVITY, Scenario
 from pipeline.storage.atomic import atomic_open
+from pipeline.utf8 import first_bad_byte
 
 COLUMNS = ("t", "fx", "fy", "fz", "wx", "wy", "wz")
 """Column names: time (s), specific force in R (m/s²), angular rate in R (rad/s)."""
@@ -232,8 +233,10 @@ def load_csv(path: str | os.PathLike[str], *, resample: bool = False,
                 if len(pending) >= CHUNK_ROWS:
                     flush(last=False)
             flush(last=True)
-    except UnicodeDecodeError as error:
-        raise InputError(f"{source}: byte {error.start} is not UTF-8 text; save the file as UTF-8 CSV") from None
+    except UnicodeDecodeError as error:  # its position is inside the decoder's buffer: find the file's own
+        offset, line = first_bad_byte(file_path) or (error.start, 0)
+        raise InputError(f"{source}: byte {offset} (line {line}) is not UTF-8 text; save the file as UTF-8 "
+                         "CSV") from None
     except OSError as error:
         raise InputError(f"{file_path}: cannot read ({error.strerror}); check the path and permissions") from None
     if header is None:

@@ -143,22 +143,13 @@ _DAVIS = VEHICLE["davis_resistance"]["value"]
 _JERK_LIMIT = VEHICLE["jerk_limit_m_s3"]["value"]
 
 
-def _resistance(v: float) -> float:
-    """Running resistance per unit mass r(v) = A + B·v + C·v² (m/s²), zero at rest."""
-    if v <= 0.0:
-        return 0.0
-    return _DAVIS["A_m_s2"] + _DAVIS["B_per_s"] * v + _DAVIS["C_per_m"] * v * v
-
-
 @dataclass(frozen=True)
 class Traction:
-    """Tractive-effort curve per unit mass: a_te(v) = min(max_acceleration, power_to_mass / v)."""
+    """Tractive-effort curve per unit mass: a_te(v) = min(max_acceleration, power_to_mass / v) (applied by
+    ``speed_kernel._effort``; the running resistance A + B·v + C·v² of VEHICLE by ``speed_kernel._resistance``)."""
 
     max_acceleration: float = 0.6  # m/s²
     power_to_mass: float = 24.0  # W/kg
-
-    def effort(self, v: float) -> float:
-        return min(self.max_acceleration, self.power_to_mass / max(v, 1e-3))
 
 
 @dataclass(frozen=True)
@@ -190,11 +181,6 @@ class Phase:
     speed: float = 0.0
     duration: float = 0.0
     deceleration: float = 0.7
-
-
-def _smoothstep(x: float) -> float:
-    x = 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
-    return x * x * (3.0 - 2.0 * x)
 
 
 def _simulate_speed(track: Track, adhesion: Adhesion, traction: Traction, plan: list[Phase], duration: float,
@@ -681,7 +667,7 @@ def make_scenario(name: str, sample_rate: float = 500.0, seed: int = 0, duration
             raise InputError(f"scenario {name!r} has no suspension model, so mounting={mounting!r} does not apply; "
                              f"use one of: {', '.join(_MOUNTED)} or mounting='carbody'")
         mounted = _MOUNTED[name]
-        if sample_rate < MIN_PHYSICAL_RATE:
+        if name in _PHYSICAL and sample_rate < MIN_PHYSICAL_RATE:
             return resample(mounted(1000.0, int(seed), duration, mounting), float(sample_rate))
         return mounted(float(sample_rate), int(seed), duration, mounting)
     builder, _ = _REGISTRY[name]
