@@ -624,3 +624,84 @@ def test_scenario_contents_are_each_bands_peak_and_rms() -> None:
     assert contents["fy"]["2-10 Hz"] == pytest.approx((0.2, 0.2 / math.sqrt(2) * middle), rel=0.01)
     assert contents["wz"]["0-0.2 Hz"] == pytest.approx((0.1, 0.1), rel=1e-3)
     assert contents["fz"]["0-0.2 Hz"] == pytest.approx((0.0, 0.0), abs=1e-9)
+
+
+# ------------------------------------------------------------------------------------- the speed kernel
+
+def run_kernel(plan: list[tuple[int, float, float, float]], steps: int, start_speed: float = 0.0,
+               grade: np.ndarray | None = None, mu_g: float = 100.0, jerk_limit: float = 1e6,
+               loss: float = 0.1, amplitude: float = 0.2, blend: float = 0.05, f_mid: float = 2.0,
+               wander_period: float = 1e12, wander_phase: float = 0.0) -> np.ndarray:
+    """speed_kernel on a 10 ms grid, no running resistance, 24 W/kg and 0.6 m/s² traction; ``mu_g`` is μ·g."""
+    from pipeline.scenario.speed_kernel import speed_kernel
+
+    table = np.zeros(100_000) if grade is None else grade
+    kinds, speeds, durations, decelerations = (np.array(x) for x in zip(*plan, strict=True))
+    return speed_kernel(steps, 0.01, start_speed, table, np.full(table.size, mu_g), table.size - 2,
+                        kinds.astype(np.int64), speeds.astype(float), durations.astype(float),
+                        decelerations.astype(float), np.zeros(3), jerk_limit, 0.6, 24.0, loss, amplitude, blend,
+                        f_mid, wander_period, wander_phase, 0.0)
+
+
+def test_traction_follows_the_least_of_adhesion_free_effort_power_and_the_approach_then_the_next_phase() -> None:
+    """From a 1 s dwell (the speed leaves 0 two samples after t = 1 s: the dwell's last step is at t = 1.0), full
+    traction a = min(0.6, P/v, 0.4·(target − v) − grade) + grade on a grade that grows linearly along the track
+    (g·sin θ = 0.002·s, read by linear interpolation of the 1 m table), until v ≥ target − 0.02, then braking."""
+    from pipeline.scenario.speed_kernel import ACCELERATE, BRAKE, DWELL
+
+    grade = 0.002 * np.arange(100_000.0)
+    plan = [(DWELL, 0.0, 1.0, 0.0), (ACCELERATE, 45.0, 0.0, 0.0), (BRAKE, 0.0, 0.0, 0.7)]
+    v = run_kernel(plan, 20_000, grade=grade)
+    assert np.all(v[:102] == 0.0) and v[102] > 0.0
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.01)])  # the kernel's own distance rule
+    top = int(np.argmax(v))
+    k = np.arange(102, top)
+    g_k = 0.002 * s[k]
+    expected = np.minimum(np.minimum(0.6, 24.0 / np.maximum(v[k], 1e-3)), 0.4 * (45.0 - v[k]) - g_k) + g_k
+    np.testing.assert_allclose((v[k + 1] - v[k]) / 0.01, expected, rtol=0, atol=1e-9)
+    assert np.any(24.0 / v[k] < 0.6) and np.any(0.4 * (45.0 - v[k]) - g_k < np.minimum(0.6, 24.0 / v[k]))
+    first_at_target = int(np.flatnonzero(v >= 45.0 - 0.02)[0])
+    assert top == first_at_target + 1  # the step at the target still accelerates; the next one brakes
+    assert v[top + 1] < v[top]
+
+
+def test_the_brake_eases_off_as_the_root_of_deceleration_times_speed_below_one_deceleration() -> None:
+    from pipeline.scenario.speed_kernel import BRAKE
+
+    v = run_kernel([(BRAKE, 0.0, 0.0, 0.9)], 3000, start_speed=3.0)
+    moving = np.flatnonzero(v[:-1] > 0)[:-1]  # the last moving step ends at standstill (clipped to 0)
+    expected = 0.9 * np.minimum(1.0, np.sqrt(v[moving] / 0.9))
+    np.testing.assert_allclose((v[moving] - v[moving + 1]) / 0.01, expected, rtol=0, atol=1e-9)
+    assert np.any(v[moving] < 0.5) and v[-1] == 0.0
+
+
+@pytest.mark.parametrize(("f_mid", "frequency"), [(2.0, 2.0), (3.6, 3.0), (0.3, 1.0)])
+def test_wheel_slide_protection_transmits_the_mean_adhesion_with_its_two_harmonics(f_mid, frequency) -> None:
+    """Demand 1.2 m/s², μ·g = 0.5: the transmitted deceleration is 0.5·(1 − 0.1) + 0.2·(sin φ + 0.3·sin 2φ),
+    φ̇ = 2π·f with f = f_mid clipped to [1, 3] Hz (the wander's period is made endless): a least-squares fit of
+    the speed's slope to those two harmonics gives the mean, 0.2 and 0.06."""
+    from pipeline.scenario.speed_kernel import BRAKE
+
+    v = run_kernel([(BRAKE, 0.0, 0.0, 1.2)], 1500, start_speed=40.0, mu_g=0.5, f_mid=f_mid)
+    a = np.diff(v) / 0.01
+    t = np.arange(a.size) * 0.01
+    w = 2 * np.pi * frequency
+    design = np.column_stack([np.ones_like(t), np.sin(w * t), np.cos(w * t), np.sin(2 * w * t), np.cos(2 * w * t)])
+    coef, *_ = np.linalg.lstsq(design, a, rcond=None)
+    np.testing.assert_allclose(np.abs(design @ coef - a).max(), 0.0, atol=1e-9)  # nothing else in the slope
+    assert coef[0] == pytest.approx(-0.45, abs=1e-9)
+    assert math.hypot(coef[1], coef[2]) == pytest.approx(0.2, abs=1e-9)
+    assert math.hypot(coef[3], coef[4]) == pytest.approx(0.06, abs=1e-9)
+
+
+def test_wheel_slide_protection_fades_in_over_its_blend_as_a_smoothstep() -> None:
+    """Demand 1.2 m/s² exceeds μ·g = 1.175 by half the 0.05 m/s² blend: weight 3·½² − 2·½³ = ½, so (no
+    oscillation) the transmitted deceleration is 1.2 − ½·(1.2 − 0.9·1.175); below μ·g nothing is taken off."""
+    from pipeline.scenario.speed_kernel import BRAKE
+
+    v = run_kernel([(BRAKE, 0.0, 0.0, 1.2)], 200, start_speed=40.0, mu_g=1.175, amplitude=0.0)
+    np.testing.assert_allclose(np.diff(v) / 0.01, -(1.2 - 0.5 * (1.2 - 0.9 * 1.175)), rtol=0, atol=1e-9)
+    v = run_kernel([(BRAKE, 0.0, 0.0, 1.2)], 200, start_speed=40.0, mu_g=1.2, amplitude=0.0)
+    np.testing.assert_allclose(np.diff(v) / 0.01, -1.2, rtol=0, atol=1e-9)
+    v = run_kernel([(BRAKE, 0.0, 0.0, 1.2)], 200, start_speed=40.0, mu_g=1.0, amplitude=0.0)
+    np.testing.assert_allclose(np.diff(v) / 0.01, -0.9, rtol=0, atol=1e-9)  # beyond the blend: the mean alone
