@@ -121,3 +121,193 @@ def test_a_small_enough_fraction_makes_its_budget_the_one_reached_on_every_joint
     np.testing.assert_allclose(measured[binding], 0.01, rtol=1e-9)
     for other in set(measured) - {binding}:
         assert np.all(measured[other] <= 0.5 + 1e-9)
+
+
+# ---------------------------------------------------------------------------------------------- identify
+
+
+def hand_identification(n_samples: int = 4500, reversal: bool = True):
+    """An Identification of two joints with round numbers, built by hand (no fit)."""
+    from pipeline.rig.fit_quality import LatencyEstimate
+    from pipeline.rig.identify import Identification
+    from pipeline.rig.reversal import ReversalFit, ReversalModel
+    from pipeline.rig.tracking import TrackingModel
+
+    t = np.arange(n_samples) * 0.002
+    residual = np.column_stack([np.sin(t), 2.0 * np.cos(t)]) * 1e-4
+    latency = LatencyEstimate(model=np.array([0.0125, 0.02]), uncertainty=np.array([0.0005, 0.00125]),
+                              statistical=np.array([1e-4, 2e-4]), measured=np.array([0.012, np.nan]),
+                              measured_sigma=np.array([1e-4, np.inf]))
+    fit = ReversalFit(ReversalModel((math.e * 1e-3, 0.0), (4.0, 1.0)), np.array([0.25, 0.01]),
+                      np.array([True, False])) if reversal else None
+    return Identification(model=TrackingModel(0.004, (12.5, 20.0), (0.7, 0.55)), period=0.002,
+                          columns=("q_shoulder", "q_elbow"), vaf=np.array([99.91234, 98.5]),
+                          residual_rms=np.array([1e-4, 2e-4]), residual_peak=np.array([3e-4, 4e-4]), t=t,
+                          residual=residual, latency=latency, imu_nrmse={"fx": 0.0123, "wz": None},
+                          robot="ur10", reversal=fit, imu_nrmse_reversal={"fx": 0.01, "wz": None})
+
+
+def test_identify_summary_lines_by_hand() -> None:
+    from pipeline.rig.identify import summary_lines
+
+    lines = summary_lines(hand_identification())
+    assert lines[0].startswith("command period 2 ms; latency = dead time + lag")
+    assert lines[1] == (f"{'shoulder':20s} latency  12.50 ± 0.50 ms; natural frequency  12.500 Hz, damping  0.700, "
+                        "VAF  99.912 %")
+    assert lines[2] == (f"{'elbow':20s} latency  20.00 ± 1.25 ms; natural frequency  20.000 Hz, damping  0.550, "
+                        "VAF  98.500 %")
+    assert lines[3].startswith("dead time (delay) 4.00 ms: a parameter of the fitted model")
+    assert lines[4] == ("fit in the IMU band (ur10; FK of the model vs of the measured joints, NRMSE 0.2–10 Hz, no "
+                        "time shift): fx 1.23 %, wz —")
+    # peak error of a reversal 2a/e = 2 mrad; the joint that was not kept is left out
+    assert lines[5] == "friction at reversals (peak joint error per reversal): shoulder 2.000 mrad at 4.0 Hz (25 % " \
+                       "of the residual)"
+    assert lines[6] == "fit in the IMU band with the reversal model: fx 1.00 %, wz —"
+    plain = summary_lines(dataclasses_replace(hand_identification(reversal=False), imu_nrmse=None, latency=None))
+    assert plain[1] == f"{'shoulder':20s}; natural frequency  12.500 Hz, damping  0.700, VAF  99.912 %"
+    assert plain[4].startswith("fit in the IMU band: not computed (give --robot")
+    assert plain[5].startswith("friction at reversals: not seen")
+
+
+def dataclasses_replace(value, **changes):
+    import dataclasses
+
+    return dataclasses.replace(value, **changes)
+
+
+def test_identify_rig_block_and_fit_report_by_hand() -> None:
+    from pipeline.rig.identify import fit_report, rig_block
+
+    result = hand_identification()
+    assert rig_block(result) == {"rig": {"model": "second_order", "delay": 0.004, "natural_frequency": [12.5, 20.0],
+                                         "damping": [0.7, 0.55], "reversal_error": [math.e * 1e-3, 0.0],
+                                         "reversal_frequency": [4.0, 1.0]}}
+    assert set(rig_block(hand_identification(reversal=False))["rig"]) == {"model", "delay", "natural_frequency",
+                                                                          "damping"}
+    report = fit_report(result, "cmd.csv", "meas.csv")
+    step = 3  # ⌈4500 / 2000⌉
+    assert (report["commanded"], report["measured"], report["period"], report["samples"]) == ("cmd.csv", "meas.csv",
+                                                                                              0.002, 4500)
+    assert report["joints"] == ["shoulder", "elbow"]
+    assert report["latency_ms"] == [12.5, 20.0] and report["latency_uncertainty_ms"] == [0.5, 1.25]
+    assert report["latency_measured_ms"] == [12.0, None]  # not measurable: None, not NaN
+    assert report["dead_time_ms"] == 4.0 and report["robot"] == "ur10"
+    assert report["imu_band_nrmse_percent"] == {"fx": 1.23, "wz": None}
+    assert report["imu_band_nrmse_percent_with_reversal"] == {"fx": 1.0, "wz": None}
+    assert report["reversal"]["peak_error_rad"] == pytest.approx([2e-3, 0.0])
+    assert report["reversal"]["kept"] == [True, False] and report["reversal"]["residual_variance_removed"] == [0.25,
+                                                                                                             0.01]
+    assert report["vaf_percent"] == [99.912, 98.5]
+    assert len(report["residual"]["t"]) == 1500 and report["residual"]["t"][1] == pytest.approx(step * 0.002)
+    assert report["residual"]["q"]["q_elbow"][:2] == pytest.approx([2e-4, 2e-4 * math.cos(step * 0.002)])
+    assert len(fit_report(result, "c", "m", max_points=4500)["residual"]["t"]) == 4500
+    assert len(fit_report(result, "c", "m", max_points=4499)["residual"]["t"]) == 2250
+
+
+def joint_log(t, q, columns=("q_a", "q_b")):
+    from pipeline.rig.identify import JointLog
+
+    return JointLog(np.asarray(t, float), np.asarray(q, float), tuple(columns))
+
+
+def test_logs_are_aligned_on_the_commands_grid_over_their_common_span_of_at_least_500_samples() -> None:
+    from pipeline.errors import InputError
+    from pipeline.rig.identify import _align
+
+    t = np.arange(1000) * 0.002
+    command = joint_log(t, np.column_stack([t, -t]))
+    measured = joint_log(0.0011 + np.arange(600) * 0.002, np.column_stack([3.0 * (0.0011 + np.arange(600) * 0.002),
+                                                                           np.zeros(600)]))
+    grid, cmd, meas, period, inside = _align(command, measured)
+    assert period == pytest.approx(0.002) and np.array_equal(grid, t) and np.array_equal(cmd, command.q)
+    assert inside.sum() == 599 and inside[1] and not inside[0]  # 0.002 … 1.1990 within 0.0011 … 1.1991
+    np.testing.assert_allclose(meas[inside, 0], 3.0 * t[inside], rtol=1e-12)  # linear: interpolated exactly
+    short = joint_log(measured.t[:500], measured.q[:500])  # 499 command samples inside
+    with pytest.raises(InputError, match=r"^--measured: the logs overlap on 499 command samples, fewer than 500; "):
+        _align(command, short)
+    assert _align(command, joint_log(measured.t[:501], measured.q[:501]))[4].sum() == 500
+    with pytest.raises(InputError, match=r"joint columns \['q_a', 'q_c'\] differ from the commanded \['q_a', 'q_b'\]"):
+        _align(command, joint_log(measured.t, measured.q, ("q_a", "q_c")))
+
+
+def test_a_jittered_command_is_put_on_its_median_period_and_an_even_one_is_kept() -> None:
+    from pipeline.rig.identify import _uniform_command
+
+    t = np.arange(101) * 0.002
+    even = joint_log(t + 1e-7 * np.sin(np.arange(101)), np.column_stack([t, t]))  # within atol 1e-7
+    assert _uniform_command(even)[0] is even.t
+    jitter = t.copy()
+    jitter[50] += 0.0004
+    grid, q, period = _uniform_command(joint_log(jitter, np.column_stack([2.0 * jitter, 5.0 + jitter])))
+    assert period == pytest.approx(0.002) and grid.size == 101
+    np.testing.assert_allclose(grid, t, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(q, np.column_stack([2.0 * t, 5.0 + t]), rtol=0, atol=1e-12)
+
+
+def test_the_start_delay_is_the_correlation_lag_less_the_group_delay_of_a_10_hz_lag() -> None:
+    """A measurement that is the command 15 samples (30 ms) late: lag 30 ms − 2·0.7/(2π·10) s; a joint that does not
+    move is left out; nothing moving is refused; a lag below the group delay gives 0."""
+    from pipeline.errors import InputError
+    from pipeline.rig.identify import _start_delay
+
+    rng = np.random.default_rng(4)
+    n = 3000
+    command = np.column_stack([np.cumsum(rng.normal(size=n)), np.zeros(n)])
+    late = np.vstack([np.repeat(command[:1], 15, axis=0), command[:-15]])
+    inside = np.ones(n, bool)
+    group = 2 * 0.7 / (2 * math.pi * 10.0)
+    assert _start_delay(command, late, inside, 0.002) == pytest.approx(0.030 - group, abs=1e-12)
+    early = np.vstack([np.repeat(command[:1], 5, axis=0), command[:-5]])  # 10 ms < 22.3 ms
+    assert _start_delay(command, early, inside, 0.002) == 0.0
+    with pytest.raises(InputError, match="no joint moves in the command"):
+        _start_delay(np.zeros((n, 2)), late, inside, 0.002)
+
+
+def test_the_robot_of_a_log_is_the_one_whose_joint_names_it_carries() -> None:
+    from pipeline.rig.identify import robot_of
+
+    smart = load_robot("smart_six")
+    assert robot_of(tuple(f"q_{j}" for j in smart.joint_names)).spec.name == "smart_six"
+    ur10 = load_robot("ur10")
+    ur5 = load_robot("ur5")
+    assert ur10.joint_names == ur5.joint_names  # the UR family shares its joint names: no single robot
+    assert robot_of(tuple(f"q_{j}" for j in ur10.joint_names)) is None
+    assert robot_of(("q_a", "q_b")) is None
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("x,q_a\n0,1\n", r"^--commanded: log\.csv must start with a header 't,q_<joint>,\.\.\.'; got 'x,q_a'$"),
+    ("t,q_a\n0,1\n", "needs at least two rows of finite numbers"),
+    ("t,q_a,q_b\n0,1,2\n0.002,1\n", r"^--commanded: log\.csv: a row has a non-numeric or missing value \("),
+])
+def test_a_joint_log_without_a_time_header_or_with_a_short_row_is_refused(tmp_path, text, message) -> None:
+    from pipeline.errors import InputError
+    from pipeline.rig.identify import read_joint_log
+
+    path = tmp_path / "log.csv"
+    path.write_text(text)
+    with pytest.raises(InputError, match=message):
+        read_joint_log(path, "commanded")
+
+
+def test_a_joint_log_reads_only_its_joint_columns_in_file_order(tmp_path) -> None:
+    from pipeline.rig.identify import read_joint_log
+
+    path = tmp_path / "log.csv"
+    path.write_text("\ufefft,speed,q_b,note,q_a\n0,9,1,7,2\n0.002,9,3,7,4\n")
+    log = read_joint_log(path, "measured")
+    assert log.columns == ("q_b", "q_a") and log.q.tolist() == [[1.0, 2.0], [3.0, 4.0]]
+    assert log.t.tolist() == [0.0, 0.002]
+
+
+def test_a_non_utf8_joint_log_names_the_files_own_byte_and_line(tmp_path) -> None:
+    from pipeline.errors import InputError
+    from pipeline.rig.identify import read_joint_log
+
+    path = tmp_path / "log.csv"
+    path.write_bytes(b"t,q_a\n0,1\n0.002,\xff\n")
+    with pytest.raises(InputError, match=r"^--measured: log\.csv: byte 16 \(line 3\) is not UTF-8 text; give a CSV"):
+        read_joint_log(path, "measured")
+    path.write_bytes(b"t,q_\xe9\n0,1\n")
+    with pytest.raises(InputError, match=r"^--measured: log\.csv: byte 4 \(line 1\) is not UTF-8 text"):
+        read_joint_log(path, "measured")

@@ -39,6 +39,7 @@ from pipeline.rig import fit_quality
 from pipeline.rig.reversal import ReversalFit, fit_reversal, reversal_error
 from pipeline.rig.tracking import TrackingModel, model_latency, simulate_tracking
 from pipeline.storage.atomic import atomic_write_text
+from pipeline.utf8 import first_bad_byte
 
 MIN_SAMPLES = 500  # a fit on fewer common samples (1 s at 2 ms) is refused
 F_BOUNDS = (0.1, 200.0)  # Hz
@@ -93,8 +94,9 @@ def read_joint_log(path: str | Path, role: str) -> JointLog:
     try:
         with file.open(encoding="utf-8-sig") as handle:  # a spreadsheet's BOM is accepted
             header = [name.strip() for name in handle.readline(MAX_CSV_LINE_CHARS).strip().split(",")]
-    except UnicodeDecodeError as exc:
-        raise InputError(f"--{role}: {file.name}: byte {exc.start} is not UTF-8 text; give a CSV text file") from None
+    except UnicodeDecodeError as exc:  # its position is inside the decoder's buffer: find the file's own
+        raise InputError(f"--{role}: {file.name}: {_bad_byte(file, exc)} is not UTF-8 text; give a CSV text "
+                         "file") from None
     if not header or header[0] != "t":
         raise InputError(f"--{role}: {file.name} must start with a header 't,q_<joint>,...'; got "
                          f"{excerpt(','.join(header[:3]))}")
@@ -111,7 +113,7 @@ def read_joint_log(path: str | Path, role: str) -> JointLog:
         line = getattr(exc, "lineno", None)
         where = f"line {line}" if line else "a row"
         if isinstance(exc, UnicodeDecodeError):
-            raise InputError(f"--{role}: {file.name}: byte {exc.start} is not UTF-8 text; give a CSV text "
+            raise InputError(f"--{role}: {file.name}: {_bad_byte(file, exc)} is not UTF-8 text; give a CSV text "
                              "file") from None
         raise InputError(f"--{role}: {file.name}: {where} has a non-numeric or missing value "
                          f"({excerpt(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, 60)}); "
@@ -144,6 +146,12 @@ def read_joint_log(path: str | Path, role: str) -> JointLog:
                          f"{steps:.3g} steps, above the memory budget of {MAX_CONTROLLER_STEPS:,}; a time gap or a "
                          "wrong unit — cut the log or fix its t column")
     return JointLog(t=t, q=table[:, 1:], columns=tuple(header[i] for i in wanted))
+
+
+def _bad_byte(file: Path, error: UnicodeDecodeError) -> str:
+    """'byte N (line L)' of the file's first non-UTF-8 byte (a decoding error's own position is in its buffer)."""
+    offset, line = first_bad_byte(file) or (error.start, 0)
+    return f"byte {offset} (line {line})"
 
 
 def _uniform_command(log: JointLog) -> tuple[np.ndarray, np.ndarray, float]:
@@ -358,7 +366,7 @@ def summary_lines(result: Identification) -> list[str]:
 
 
 def _percents(values: dict[str, float | None]) -> str:
-    return ", ".join("—" if v is None else f"{k} {100 * v:.2f} %" for k, v in values.items())
+    return ", ".join(f"{k} —" if v is None else f"{k} {100 * v:.2f} %" for k, v in values.items())
 
 
 def rig_block(result: Identification) -> dict:
