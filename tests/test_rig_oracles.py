@@ -311,3 +311,71 @@ def test_a_non_utf8_joint_log_names_the_files_own_byte_and_line(tmp_path) -> Non
     path.write_bytes(b"t,q_\xe9\n0,1\n")
     with pytest.raises(InputError, match=r"^--measured: log\.csv: byte 4 \(line 1\) is not UTF-8 text"):
         read_joint_log(path, "measured")
+
+
+# -------------------------------------------------------------------------------------------- evaluation
+
+
+def torque_result(peak, limit, payload_peak=(0.0, 0.0), payload_limit=(None, None)):
+    from pipeline.rig.torques import TorqueResult
+
+    zeros = np.zeros((3, 2))
+    return TorqueResult(("base", "wrist"), zeros, zeros, tuple(peak), (1.25, 2.5), tuple(limit), "datasheet",
+                        tuple(payload_peak), (0.5, 3.75), tuple(payload_limit), True, "allowable moment")
+
+
+def test_torque_messages_fail_above_the_limit_and_warn_above_80_percent_with_their_numbers() -> None:
+    from pipeline.rig.evaluation import torque_messages
+
+    failures, warnings = torque_messages(torque_result((100.5, 80.0), (100.0, 100.0)))
+    assert failures == ["joint 1 (base) torque peaks at 100.5 N·m at 1.2 s, 100 % of its 100 N·m limit "
+                        "(datasheet)"]
+    assert warnings == []  # exactly 80 %: not above it
+    failures, warnings = torque_messages(torque_result((100.0, 80.5), (100.0, 100.0), (5.0, 0.0), (4.0, None)))
+    assert warnings == ["joint 1 (base) torque peaks at 100.0 N·m at 1.2 s, 100 % of its 100 N·m limit (datasheet)",
+                        "joint 2 (wrist) torque peaks at 80.5 N·m at 2.5 s, 80 % of its 100 N·m limit (datasheet)"]
+    assert failures == ["joint 1 (base) payload moment peaks at 5.0 N·m at 0.5 s, 125 % of its 4 N·m limit "
+                        "(allowable moment)"]
+    assert torque_messages(torque_result((1e6, 1e6), (None, None))) == ([], [])  # no limit known: no judgement
+
+
+def test_torque_result_ratios_and_summary() -> None:
+    result = torque_result((50.0, 30.0), (100.0, None), (2.0, 1.0), (4.0, None))
+    assert result.ratio == (0.5, None) and result.payload_ratio == (0.5, None)
+    summary = result.to_dict()
+    assert summary["ratio"] == [0.5, None] and summary["payload_ratio"] == [0.5, None]
+    assert summary["peak_time_s"] == [1.25, 2.5] and summary["payload_peak_time_s"] == [0.5, 3.75]
+    assert summary["limit_source"] == "datasheet" and summary["payload_limit_source"] == "allowable moment"
+    assert summary["arm_has_inertia"] is True and summary["joint_names"] == ["base", "wrist"]
+
+
+@pytest.mark.parametrize(("value", "text"), [(None, "n/a"), (0.0123, "12.3 ms"), (-0.0123, "-12.3 ms"),
+                                             (0.4999, "499.9 ms"), (0.5, "> 500 ms (not found)"),
+                                             (-0.5, "< − 500 ms (not found)")])
+def test_latency_text_says_when_the_peak_is_at_the_edge_of_the_search(value, text) -> None:
+    from pipeline.rig.evaluation import latency_found, latency_text
+
+    assert latency_text(value) == text
+    assert latency_found(value) == (text.endswith(" ms") and "not found" not in text)
+
+
+def test_a_delayed_band_limited_signal_has_its_delay_as_latency_and_no_shape_error_after_the_shift() -> None:
+    """A sum of sines inside 0.2–10 Hz, measured 37.5 ms late (sampled exactly): the latency is 37.5 ms to a
+    fraction of a sample and the NRMSE after advancing by it is near 0, while without the shift it is large."""
+    from pipeline.evaluation.metrics import MetricsParams
+    from pipeline.rig.evaluation import estimate_latency, shifted_nrmse
+
+    rate = 200.0
+    t = np.arange(0, 30.0, 1 / rate)
+
+    def wave(time):
+        return sum(np.sin(2 * np.pi * f * time + p) for f, p in ((0.7, 0.3), (1.9, 1.1), (3.3, 2.0), (5.1, 0.4)))
+
+    params = MetricsParams(trim=1.0)
+    reference, late = wave(t), wave(t - 0.0375)
+    delay = estimate_latency(reference, late, rate, params)
+    assert delay == pytest.approx(0.0375, abs=0.2 / rate)
+    assert shifted_nrmse(reference, late, delay, rate, params) < 0.01
+    assert shifted_nrmse(reference, late, 0.0, rate, params) > 0.3
+    assert estimate_latency(np.zeros(t.size), late, rate, params) is None
+    assert shifted_nrmse(np.full(t.size, 2.0), late, 0.0, rate, params) is None
