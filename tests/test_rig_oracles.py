@@ -379,3 +379,44 @@ def test_a_delayed_band_limited_signal_has_its_delay_as_latency_and_no_shape_err
     assert shifted_nrmse(reference, late, 0.0, rate, params) > 0.3
     assert estimate_latency(np.zeros(t.size), late, rate, params) is None
     assert shifted_nrmse(np.full(t.size, 2.0), late, 0.0, rate, params) is None
+
+
+# ------------------------------------------------------------------------------------------ precompensation
+
+
+def test_the_taper_is_one_to_two_thirds_of_the_cutoff_then_a_raised_cosine_to_zero() -> None:
+    from pipeline.rig.precompensation import taper
+
+    cutoff = 15.0
+    f = np.array([0.0, 9.99, 10.0, 12.5, 13.75, 15.0, 40.0, -12.5])
+    expected = [1.0, 1.0, 1.0, 0.5, 0.5 * (1 + math.cos(0.75 * math.pi)), 0.0, 0.0, 0.5]
+    np.testing.assert_allclose(taper(f, cutoff), expected, rtol=0, atol=1e-12)
+
+
+def test_a_cutoff_at_the_controllers_nyquist_is_refused_and_one_just_below_is_kept() -> None:
+    from pipeline.errors import ParameterError
+    from pipeline.rig.precompensation import check_cutoff
+
+    check_cutoff(249.99, 0.002)
+    with pytest.raises(ParameterError) as caught:
+        check_cutoff(250.0, 0.002)
+    assert str(caught.value) == ("rig.precompensation_cutoff: 250 Hz is not below the controller Nyquist frequency "
+                                 "250 Hz; lower it")
+
+
+def test_the_peak_command_gain_is_reached_inside_the_taper_and_is_the_largest_over_the_joints() -> None:
+    """For a damped lag 1/|G| grows with f, so |C| peaks between 2/3 of the cutoff and the cutoff (above it
+    |C| = 1); peak_gain is the largest of the joints' peaks."""
+    from pipeline.rig.precompensation import compensator_response, joint_peak_gains, peak_gain
+    from pipeline.rig.tracking import TrackingModel
+
+    model = TrackingModel(0.005, (10.0, 14.0), (0.7, 0.9))
+    peaks = joint_peak_gains(model, 0.002, 15.0)
+    for j, (gain, frequency) in enumerate(peaks):
+        assert 10.0 <= frequency <= 15.0 and gain > 1.0
+        grid = np.linspace(0.0, 250.0, 4001)
+        assert gain == pytest.approx(np.abs(compensator_response(model, j, grid, 0.002, 15.0)).max())
+        above = np.abs(compensator_response(model, j, np.array([15.0, 40.0, 200.0]), 0.002, 15.0))
+        np.testing.assert_allclose(above, 1.0, rtol=1e-12)
+    assert peaks[0][0] > peaks[1][0]  # the slower joint needs more gain
+    assert peak_gain(model, 0.002, 15.0) == max(g for g, _ in peaks)
