@@ -420,3 +420,97 @@ def test_the_peak_command_gain_is_reached_inside_the_taper_and_is_the_largest_ov
         np.testing.assert_allclose(above, 1.0, rtol=1e-12)
     assert peaks[0][0] > peaks[1][0]  # the slower joint needs more gain
     assert peak_gain(model, 0.002, 15.0) == max(g for g, _ in peaks)
+
+
+# ---------------------------------------------------------------------------------- reversal and response
+
+
+def test_the_reversal_fit_recovers_a_known_amplitude_and_grid_frequency_and_keeps_only_what_removes_5_percent():
+    """Residual = a·(unit response at a grid frequency) on joint 0: the fit returns that a and f and removes all
+    of the variance; joint 1's residual is white noise (kept only above 5 %: not kept, a = 0); joint 2 never
+    reverses (left at the first grid frequency, nothing removed); a negative response is never kept. Joint 0's
+    reversals fall on samples, where the central-difference speed is exactly 0 (σ = 0): the old check, a step of
+    σ's sign by more than 1, missed them all and fitted nothing."""
+    from pipeline.rig.reversal import FREQUENCY_GRID, fit_reversal, reversal_signal, unit_response
+
+    period = 0.002
+    t = np.arange(4000) * period
+    actual = np.column_stack([0.2 * np.sin(2 * np.pi * 0.5 * t), 0.1 * np.sin(2 * np.pi * 0.7 * t), 0.01 * t])
+    f = FREQUENCY_GRID[5]
+    sign = reversal_signal(actual, period)
+    residual = np.column_stack([3e-4 * unit_response(sign[:, 0], f, period),
+                                np.random.default_rng(1).normal(0.0, 1e-5, t.size), np.zeros(t.size)])
+    fit = fit_reversal(residual, actual, period)
+    assert fit.model.amplitude[0] == pytest.approx(3e-4, rel=1e-9) and fit.model.frequency[0] == f
+    assert fit.reduction[0] == pytest.approx(1.0, rel=1e-9) and fit.kept.tolist() == [True, False, False]
+    assert fit.model.amplitude[1] == 0.0 and fit.reduction[1] < 0.05
+    assert fit.model.frequency[2] == FREQUENCY_GRID[0] and fit.reduction[2] == 0.0 and fit.any
+    flipped = fit_reversal(-residual, actual, period)
+    assert flipped.model.amplitude[0] == 0.0 and not flipped.kept[0]
+    inside = t < 4.0  # the mask: the same fit on the first half
+    assert fit_reversal(residual, actual, period, inside).model.amplitude[0] == pytest.approx(3e-4, rel=1e-9)
+
+
+def test_reversal_model_values_are_checked_and_come_in_pairs() -> None:
+    from pipeline.errors import ParameterError
+    from pipeline.rig.reversal import ReversalModel, from_params
+
+    assert from_params(None, None) is None
+    model = from_params((1e-3, 0.0), (5.0, 2.0))
+    assert model.peak_error.tolist() == pytest.approx([2e-3 / math.e, 0.0])
+    for error, frequency, message in [((1e-3,), None, "go together"), (None, (5.0,), "go together"),
+                                      ((1e-3,), (5.0, 1.0), "one value per joint each"),
+                                      ((-1e-3,), (5.0,), r"reversal_error\[0\]: -0.001 rad must be a number ≥ 0"),
+                                      ((0.0, float("nan")), (5.0, 5.0), r"reversal_error\[1\]: nan"),
+                                      ((0.0,), (0.0,), r"reversal_frequency\[0\]: 0.0 Hz must be a positive number")]:
+        with pytest.raises(ParameterError, match=message):
+            from_params(error, frequency)
+    assert ReversalModel((0.0,), (1e-9,)).frequency == (1e-9,)
+
+
+def test_a_mismatched_model_and_the_improvement_it_is_judged_by() -> None:
+    from pipeline.rig.response import Fidelity, mismatched_model
+    from pipeline.rig.tracking import TrackingModel
+
+    nominal = TrackingModel(0.01, (10.0, 20.0), (0.5, 1.0))
+    assert mismatched_model(nominal) == TrackingModel(0.012, (8.0, 16.0), (0.6, 1.2))
+    assert mismatched_model(nominal, 1.1, 0.9, 0.0) == TrackingModel(0.01, (11.0, 22.0), (0.45, 0.9))
+    fidelity = Fidelity(("fx", "fy", "fz", "wx"), (0.4, None, 0.3, 0.2), (0.01, 0.01, 0.01, 0.01),
+                        (0.1, 0.1, None, 0.0))
+    assert fidelity.improvement() == (pytest.approx(4.0), None, None, None)
+
+
+def test_fidelity_refuses_unknown_channels_before_any_work() -> None:
+    from types import SimpleNamespace
+
+    from pipeline.rig.response import fidelity_under_mismatch
+    from pipeline.rig.tracking import TrackingModel
+
+    result = SimpleNamespace(rig=None, robot=None, params=SimpleNamespace(clik=SimpleNamespace(period=0.002)),
+                             clik=SimpleNamespace(t=None, q=None), reference=None)
+    with pytest.raises(ValueError, match=r"channels: unknown \['ax', 'fq'\]; choose from fx, fy, fz, wx, wy, wz"):
+        fidelity_under_mismatch(result, TrackingModel(0.0, (10.0,), (0.7,)), ("fx", "fq", "ax"))
+
+
+def test_rig_bode_of_the_model_is_its_lag_and_delay_in_closed_form() -> None:
+    """|H| = ω_n²/|ω_n² − ω² + 2jζω_nω| in dB, phase −ωτ + arg (unwrapped from 0); the command is 0 dB / 0° with
+    pre-compensation off; the default grid runs from 0.01 Hz to 0.45/T in 400 points."""
+    from pipeline.rig.response import rig_bode
+    from pipeline.rig.tracking import TrackingModel
+
+    model = TrackingModel(0.008, (12.0,), (0.7,))
+    f = np.array([0.1, 1.0, 5.0, 12.0, 30.0])
+    bode = rig_bode(model, 0.002, None, f)
+    wn, w = 2 * np.pi * 12.0, 2 * np.pi * f
+    lag = wn**2 / (wn**2 - w**2 + 2j * 0.7 * wn * w)
+    np.testing.assert_allclose(bode.model_gain_db[0], 20 * np.log10(np.abs(lag)), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(bode.model_phase_deg[0], np.degrees(np.unwrap(np.angle(lag * np.exp(-1j * w * 0.008)))),
+                               rtol=0, atol=1e-9)
+    assert bode.model_gain_db[0, 3] == pytest.approx(20 * np.log10(1 / 1.4), abs=1e-9)  # |H(f_n)| = 1/(2ζ)
+    np.testing.assert_allclose(bode.command_gain_db, 0.0, atol=1e-12)
+    np.testing.assert_allclose(bode.command_phase_deg, 0.0, atol=1e-12)
+    full = rig_bode(model, 0.002, 15.0)
+    assert full.frequency.size == 400 and full.frequency[0] == pytest.approx(0.01)
+    assert full.frequency[-1] == pytest.approx(225.0)
+    in_band = full.frequency < 10.0
+    np.testing.assert_allclose(full.compensated_gain_db[0, in_band], 0.0, atol=1e-9)  # H·C = 1 in the band

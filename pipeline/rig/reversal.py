@@ -108,6 +108,14 @@ class ReversalFit:
         return bool(np.any(self.kept))
 
 
+def _reverses(sign: np.ndarray) -> bool:
+    """Whether σ(t) changes sign somewhere: the moving samples' signs differ (a reversal whose speed is exactly 0
+    on a sample, σ = 0 there, counts too; it steps by 1 twice, not by 2)."""
+    signs = np.sign(sign)
+    moving = signs[signs != 0.0]
+    return bool(np.any(moving[1:] != moving[:-1]))
+
+
 def fit_reversal(residual: np.ndarray, actual: np.ndarray, period: float, mask: np.ndarray | None = None,
                  sign_speed: float = SIGN_SPEED) -> ReversalFit:
     """Least squares of a_j per candidate f_j (grid :data:`FREQUENCY_GRID`) on the linear model's residual
@@ -126,7 +134,7 @@ def _fit_reversal(residual: np.ndarray, actual: np.ndarray, period: float, mask:
     for j in range(n):
         r = residual[keep, j] - residual[keep, j].mean()
         total = float(r @ r)
-        if total == 0.0 or not np.any(np.abs(np.diff(np.sign(sign[:, j]))) > 1.0):
+        if total == 0.0 or not _reverses(sign[:, j]):
             continue
         for f in FREQUENCY_GRID:
             basis = unit_response(sign[:, j], f, period)[keep]
