@@ -514,3 +514,165 @@ def test_rig_bode_of_the_model_is_its_lag_and_delay_in_closed_form() -> None:
     assert full.frequency[-1] == pytest.approx(225.0)
     in_band = full.frequency < 10.0
     np.testing.assert_allclose(full.compensated_gain_db[0, in_band], 0.0, atol=1e-9)  # H·C = 1 in the band
+
+
+# -------------------------------------------------------------------------------------- small checks
+
+
+def test_tracking_model_and_simulation_refuse_bad_values_naming_them() -> None:
+    from pipeline.errors import ParameterError
+    from pipeline.rig.tracking import TrackingModel, simulate_tracking
+
+    with pytest.raises(ParameterError, match="^rig: natural_frequency and damping need one value per joint each$"):
+        TrackingModel(0.0, (10.0, 10.0), (0.7,))
+    with pytest.raises(ParameterError, match=r"^rig.damping\[1\]: 0.0 must be a positive number$"):
+        TrackingModel(0.0, (10.0, 10.0), (0.7, 0.0))
+    model = TrackingModel(0.0, (10.0, 10.0), (0.7, 0.7))
+    with pytest.raises(ParameterError, match=r"^rig: command must be \(samples, 2\); got shape \(5, 3\)$"):
+        simulate_tracking(model, np.zeros((5, 3)), 0.002)
+    with pytest.raises(ParameterError, match=r"^rig: controller period 0.0 s must be a positive number$"):
+        simulate_tracking(model, np.zeros((5, 2)), 0.0)
+
+
+def test_a_robot_without_a_default_rig_model_gets_the_generic_one_with_a_warning() -> None:
+    from pipeline.rig.defaults import default_model
+
+    choice = default_model("kr6", joints=6)
+    assert choice.name == "robot_default:kr6"
+    assert choice.warning == ("rig: no default rig model for robot 'kr6'; using the generic estimate (6 ms + 12 Hz "
+                              "/ ζ 0.7); identify the real one")
+    assert choice.model.delay == 0.006 and choice.model.natural_frequency == (12.0,) * 6
+    assert choice.model.damping == (0.7,) * 6
+    assert default_model("ur10").warning is None
+
+
+def test_torque_and_payload_limits_of_a_robot_spec_without_them() -> None:
+    """Older robot specs carry no torque_limits: UR robots take the URDF efforts, others none; the SMART SiX
+    carries the manual's allowable wrist moments (11.7, 11.7, 5.8 N·m on axes 4–6) when its spec has none."""
+    from types import SimpleNamespace
+
+    from pipeline.rig.torques import payload_moment_limits, torque_limits
+
+    def robot(name, **spec):
+        return SimpleNamespace(model=SimpleNamespace(nv=6, effortLimit=np.arange(1.0, 7.0)),
+                               spec=SimpleNamespace(name=name, **spec))
+
+    assert torque_limits(robot("ur10")) == ((1.0, 2.0, 3.0, 4.0, 5.0, 6.0), "ur10: URDF effort (ur_description)")
+    assert torque_limits(robot("kr6")) == ((None,) * 6, "kr6: no published joint torque limits")
+    assert torque_limits(robot("kr6", torque_limits=None)) == ((None,) * 6, "kr6: no published joint torque limits")
+    assert torque_limits(robot("kr6", torque_limits=(1, None, 3, 4, 5, 6), torque_limit_source="manual")) == (
+        (1.0, None, 3.0, 4.0, 5.0, 6.0), "kr6: manual")
+    assert payload_moment_limits(robot("smart_six")) == (None, None, None, 11.7, 11.7, 5.8)
+    assert payload_moment_limits(robot("kr6")) == (None,) * 6
+    assert payload_moment_limits(robot("kr6", payload_moment_limits=(None,) * 3 + (1, 2, 3))) == (None,) * 3 + (
+        1.0, 2.0, 3.0)
+
+
+def test_the_trim_leaves_at_least_the_middle_half_of_a_short_record() -> None:
+    from pipeline.rig.evaluation import _trim
+
+    assert _trim(1000, 100.0, 2.0) == slice(200, 800)
+    assert _trim(100, 10.0, 5.0) == slice(23, 77)  # 2·50 ≥ 92: cut ⌊92/4⌋ = 23
+    assert _trim(100, 10.0, 4.6) == slice(23, 77)  # 2·46 = 92 ≥ 92 as well: the rule's edge is inclusive
+    assert _trim(100, 10.0, 4.5) == slice(45, 55)  # 90 < 92: kept
+
+
+def test_a_low_pass_only_band_still_finds_the_latency() -> None:
+    from pipeline.evaluation.metrics import MetricsParams
+    from pipeline.rig.evaluation import estimate_latency
+
+    rate = 100.0
+    t = np.arange(0, 20.0, 1 / rate)
+    wave = np.sin(2 * np.pi * 0.9 * t) + 0.5 * np.sin(2 * np.pi * 2.3 * t + 1.0)
+    late = np.sin(2 * np.pi * 0.9 * (t - 0.05)) + 0.5 * np.sin(2 * np.pi * 2.3 * (t - 0.05) + 1.0)
+    params = MetricsParams(trim=1.0, band_low_hz=0.0, band_hz=80.0)  # above 0.95 · Nyquist: capped there
+    assert estimate_latency(wave, late, rate, params) == pytest.approx(0.05, abs=0.002)
+
+
+# ------------------------------------------------------------------------------------------ measured logs
+
+
+def write_lines(tmp_path, name, lines):
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+RTDE_HEADER = "timestamp,actual_q_0,actual_q_1,actual_q_2,actual_q_3,actual_q_4,actual_q_5,speed_scaling"
+
+
+def rtde_rows(times):
+    return [f"{t:.6f},0.1,0.2,0.3,0.4,0.5,0.6,1.0" for t in times]
+
+
+@pytest.mark.parametrize(("lines", "message"), [
+    ([RTDE_HEADER, *rtde_rows([0.0, 0.002, 0.004, 0.004, 0.006])],
+     r"line 5 field timestamp: time does not increase \(0.004000 then 0.004000 s\)"),
+    ([RTDE_HEADER.replace(",actual_q_5", ""), *rtde_rows([0.0, 0.002])], r"line 1 has no field actual_q_5; record"),
+    ([RTDE_HEADER, *rtde_rows([0.0, 0.002, 0.004]), "0.006,0.1"],
+     r"'.+' \(after header line 1\); fix or remove the row$"),
+    (["actual_q_0,actual_q_1,actual_q_2,actual_q_3,actual_q_4,actual_q_5,timestamp",
+      "0.1,0.2,0.3,0.4,0.5,0.6,0.0", "0.1,0.2,0.3,0.4,0.5,0.6,0.002", "0.1,0.2"],
+     r"last line has 2 fields; the file is cut short"),
+    ([RTDE_HEADER, *rtde_rows([0.0, 0.002]), "0.004,0.1,0.2,nan,0.4,0.5,0.6,1.0", *rtde_rows([0.006])],
+     r"line 4 field actual_q_2 is not a finite number"),
+    ([RTDE_HEADER, *rtde_rows([0.0]), "0.002,0.1,abc,0.3,0.4,0.5,0.6,1.0", *rtde_rows([0.004])],
+     r"line 3 field 3 is 'abc', not a number"),
+    ([RTDE_HEADER, *rtde_rows([0.0, 0.0, 0.002])], r"line 3: time is not finite and increasing"),
+    ([RTDE_HEADER, *rtde_rows([0.0])], r"needs at least two data rows"),
+])
+def test_an_rtde_log_with_a_bad_row_is_refused_naming_its_line_and_field(tmp_path, lines, message) -> None:
+    from pipeline.errors import InputError
+    from pipeline.rig.learning.readers import read_measured
+
+    ur10 = load_robot("ur10")
+    with pytest.raises(InputError, match=r"^--measured: log\.csv:? " + message):
+        read_measured(write_lines(tmp_path, "log.csv", lines), ur10.joint_names, "ur10")
+
+
+def test_an_rtde_log_is_read_from_its_first_stamp_in_urdf_radians(tmp_path) -> None:
+    from pipeline.rig.learning.readers import read_measured
+
+    ur10 = load_robot("ur10")
+    log = read_measured(write_lines(tmp_path, "rec.csv", ["# ur_rtde", RTDE_HEADER,
+                                                          *rtde_rows([12.5, 12.502, 12.504])]),
+                        ur10.joint_names, "ur10")
+    assert log.format == "rtde" and log.t.tolist() == pytest.approx([0.0, 0.002, 0.004])
+    assert log.q[1].tolist() == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])  # UR: controller = URDF
+
+
+def test_a_timed_c4g_log_takes_the_measured_half_of_12_axes_in_the_comau_convention(tmp_path) -> None:
+    """axis = sign·q + offset with sign (−1, 1, −1, −1, 1, −1) and offset (0, 0, −90°, 0, 0, 0) (the excitation's
+    notes, from the C4G manual): q = sign·(axis − offset), in radians; t from the file's own column."""
+    from pipeline.errors import InputError
+    from pipeline.rig.learning.readers import read_measured
+
+    smart = load_robot("smart_six")
+    measured = [10.0, 20.0, -60.0, 5.0, 45.0, -30.0]
+    rows = [" ".join(f"{v:g}" for v in [100.0 + 0.002 * k, *([99.0] * 6), *measured]) for k in range(4)]
+    log = read_measured(write_lines(tmp_path, "c4g.log", ["# C4G Open", "t " + " ".join(f"a{k}" for k in range(12)),
+                                                          *rows]), smart.joint_names, "smart_six")
+    sign = np.array([-1, 1, -1, -1, 1, -1])
+    offset = np.array([0.0, 0.0, -90.0, 0.0, 0.0, 0.0])
+    assert log.format == "c4g" and log.t == pytest.approx([0.0, 0.002, 0.004, 0.006])
+    np.testing.assert_allclose(log.q[2], np.radians(sign * (np.array(measured) - offset)), rtol=1e-12)
+    rows[2], rows[3] = rows[3], rows[2]
+    with pytest.raises(InputError, match=r"^--measured: back\.log line 6 field t: time does not increase "
+                                         r"\(100\.006000 then 100\.004000 s\)"):
+        read_measured(write_lines(tmp_path, "back.log", ["# C4G Open", "t " + " ".join(f"a{k}" for k in range(12)),
+                                                         *rows]), smart.joint_names, "smart_six")
+    with pytest.raises(InputError, match=r"^--measured: seven\.log rows have 7 fields; a C4G log has 6 measured"):
+        read_measured(write_lines(tmp_path, "seven.log", ["1 2 3 4 5 6 7"] * 3), smart.joint_names, "smart_six")
+
+
+def test_measured_log_formats_and_empty_files_are_refused_in_one_line(tmp_path) -> None:
+    from pipeline.errors import InputError
+    from pipeline.rig.learning import readers
+
+    path = write_lines(tmp_path, "log.csv", ["t,q_a", "0,1", "0.002,1"])
+    with pytest.raises(InputError, match=r"^--measured-format: 'xls' is not one of auto, csv, rtde, rosbag2, c4g$"):
+        readers.read_measured(path, ("a",), "ur10", "xls")
+    with pytest.raises(InputError, match=r"^--measured: only\.csv holds no data; give the joint log"):
+        readers.read_measured(write_lines(tmp_path, "only.csv", ["# nothing", ""]), ("a",), "ur10")
+    with pytest.raises(InputError, match=r"^--measured: only\.csv holds no data"):
+        readers.read_measured(tmp_path / "only.csv", ("a",), "ur10", "c4g")
