@@ -274,7 +274,8 @@ def test_two_runs_into_one_folder_never_mix_their_files(tmp_path: Path, monkeypa
     except WorkbenchError as exc:
         errors.append(exc)
     release.set()
-    thread.join(20)
+    thread.join(600)  # A still writes its other files: under load (2 cores, load 18) that took more than 20 s
+    assert not thread.is_alive()
     report = json.loads((out / "report.json").read_text())
     last_t = float((out / "joints.csv").read_text().strip().splitlines()[-1].split(",")[0])
     assert last_t == pytest.approx(report["scenario"]["duration"], abs=0.01)  # joints.csv and report.json: one run
