@@ -470,6 +470,15 @@ def test_resampling_by_an_odd_ratio_keeps_a_slow_sine_and_removes_one_above_0_45
     assert out.info["resampled"] == {"from_hz": pytest.approx(1000.0), "to_hz": 333.3,
                                      "method": "Butterworth low-pass + linear interpolation"}
     assert out.info["from"] == "test" and out.info["sample_rate_hz"] == 333.3
+    # at 160 Hz, just above the 0.45·333.3 = 150 Hz cut-off: the forward-backward 8th-order digital Butterworth
+    # (bilinear, prewarped) passes |H|² = 1/(1 + (tan(π·160/1000)/tan(π·150/1000))¹⁶) of the amplitude, zero phase;
+    # then the 1 kHz samples are interpolated linearly
+    edge = 0.2 * np.sin(2 * np.pi * 160.0 * t)
+    near = scenarios.resample(Scenario("edge", t, np.column_stack([edge, edge, edge]), np.zeros((t.size, 3))), 333.3)
+    passed = 1.0 / (1.0 + (math.tan(math.pi * 0.160) / math.tan(math.pi * 0.45 * 0.3333)) ** 16)
+    expected = np.interp(near.t, t, passed * edge)
+    inner = (near.t > 3.2) & (near.t < 4.8)
+    np.testing.assert_allclose(near.specific_force[inner, 0], expected[inner], rtol=0, atol=0.02 * 0.2 * passed)
 
 
 @pytest.mark.parametrize(("rate", "resampled"), [(199.0, True), (200.0, False)])
