@@ -261,6 +261,10 @@ def test_the_start_delay_is_the_correlation_lag_less_the_group_delay_of_a_10_hz_
     assert _start_delay(command, early, inside, 0.002) == 0.0
     with pytest.raises(InputError, match="no joint moves in the command"):
         _start_delay(np.zeros((n, 2)), late, inside, 0.002)
+    # two joints, one on time (lag 0 is a candidate) and one 23 samples late: the median lag is 23 ms
+    both = np.column_stack([command[:, 0], np.cumsum(rng.normal(size=n))])
+    measured = np.column_stack([both[:, 0], np.concatenate([np.repeat(both[:1, 1], 23), both[:-23, 1]])])
+    assert _start_delay(both, measured, inside, 0.002) == pytest.approx(0.5 * 0.046 - group, abs=1e-12)
 
 
 def test_the_robot_of_a_log_is_the_one_whose_joint_names_it_carries() -> None:
