@@ -714,3 +714,23 @@ def test_wheel_slide_protection_fades_in_over_its_blend_as_a_smoothstep() -> Non
     np.testing.assert_allclose(np.diff(v) / 0.01, -1.2, rtol=0, atol=1e-9)
     v = run_kernel([(BRAKE, 0.0, 0.0, 1.2)], 200, start_speed=40.0, mu_g=1.0, amplitude=0.0)
     np.testing.assert_allclose(np.diff(v) / 0.01, -0.9, rtol=0, atol=1e-9)  # beyond the blend: the mean alone
+
+
+@pytest.mark.parametrize(("name", "axis"), [("tilt-step", "x"), ("tilt-step-y", "y")])
+def test_tilt_steps_state_their_axis_size_and_time(name, axis) -> None:
+    sc = make_scenario(name, sample_rate=10.0, duration=3.0)
+    assert sc.description == f"Calibration: f_{axis} step 0 → 0.3 m/s² at t = 2 s, no noise"
+    assert (sc.info["axis"], sc.info["step_m_s2"], sc.info["step_time_s"]) == (axis, 0.3, 2.0)
+    column = sc.specific_force[:, "xy".index(axis)]
+    assert column[sc.t < 1.95].max() == 0.0 and column[sc.t > 1.95].min() == 0.3  # from the sample at 2.0 s
+    assert sc.n == 31 and sc.speed is None
+
+
+def test_standstill_and_chirp_state_what_they_are() -> None:
+    still = make_scenario("standstill", sample_rate=200.0, duration=1.0, seed=7)
+    assert still.info == {"speed_m_s": 0.0, "track": "level and straight",
+                          "vibration": "none (f = (0, 0, g), ω = 0 exactly)", "seed": 7, "sample_rate_hz": 200.0}
+    assert np.all(still.speed == 0.0) and np.all(still.attitude == 0.0)
+    chirp = make_scenario("chirp", sample_rate=100.0, duration=10.0, seed=3)
+    assert chirp.info["band_hz"] == [0.05, 20.0] and chirp.info["seed"] == 3 and chirp.info["fade_s"] == 2.0
+    assert chirp.attitude is None and chirp.speed is None
