@@ -734,3 +734,23 @@ def test_standstill_and_chirp_state_what_they_are() -> None:
     chirp = make_scenario("chirp", sample_rate=100.0, duration=10.0, seed=3)
     assert chirp.info["band_hz"] == [0.05, 20.0] and chirp.info["seed"] == 3 and chirp.info["fade_s"] == 2.0
     assert chirp.attitude is None and chirp.speed is None
+
+
+def test_the_emergency_stops_motion_is_consistent_by_finite_differences() -> None:
+    """v, a and jerk of the emergency stop's closed form against central differences of s and v (away from the
+    schedule's knots, where a or its slope steps), s = ∫v, and rest from the stop on."""
+    motion, profile = library._emergency_motion()
+    h = 1e-3
+    t = np.arange(0.0, 45.0, h)
+    s, v, a, jerk = motion(t)
+    knots = np.array([profile[k] for k in ("t_brake", "t_full", "t_wsp_start", "t_wsp_end", "t_release",
+                                           "t_stop")])
+    away = np.min(np.abs(t[1:-1, None] - knots[None, :]), axis=1) > 5 * h
+    np.testing.assert_allclose(((v[2:] - v[:-2]) / (2 * h))[away], a[1:-1][away], rtol=0, atol=3e-5)  # h²/6·v‴
+    np.testing.assert_allclose(((a[2:] - a[:-2]) / (2 * h))[away], jerk[1:-1][away], rtol=0, atol=1e-3)
+    np.testing.assert_allclose(s[-1], np.sum(0.5 * (v[1:] + v[:-1])) * h, rtol=1e-12)
+    stopped = t >= profile["t_stop"]
+    assert np.all(v[stopped] == 0.0) and np.all(a[stopped] == 0.0) and np.all(jerk[stopped] == 0.0)
+    wsp = (t > profile["t_wsp_start"]) & (t < profile["t_wsp_end"])
+    assert np.ptp(a[wsp]) == pytest.approx(2 * 0.4, abs=1e-3)  # ±0.4 m/s² about the 1.2 m/s² mean
+    assert np.mean(a[wsp]) == pytest.approx(-1.2, abs=1e-3)
