@@ -754,3 +754,11 @@ def test_the_emergency_stops_motion_is_consistent_by_finite_differences() -> Non
     wsp = (t > profile["t_wsp_start"]) & (t < profile["t_wsp_end"])
     assert np.ptp(a[wsp]) == pytest.approx(2 * 0.4, abs=1e-3)  # ±0.4 m/s² about the 1.2 m/s² mean
     assert np.mean(a[wsp]) == pytest.approx(-1.2, abs=1e-3)
+
+
+def test_make_scenarios_defaults_are_500_hz_seed_0_the_runs_own_length_and_the_carbody() -> None:
+    """The defaults of the signature (the CLI and the GUI pass their own): 500 Hz, seed 0, the run's own 30 s."""
+    sc = make_scenario("standstill")
+    assert sc.sample_rate == pytest.approx(500.0) and sc.n == 30 * 500 + 1
+    assert sc.info["seed"] == 0 and sc.info["sample_rate_hz"] == 500.0
+    assert make_scenario("turnout", duration=0.5).info["mounting"]["value"] == "carbody"
