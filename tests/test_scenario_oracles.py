@@ -762,3 +762,27 @@ def test_make_scenarios_defaults_are_500_hz_seed_0_the_runs_own_length_and_the_c
     assert sc.sample_rate == pytest.approx(500.0) and sc.n == 30 * 500 + 1
     assert sc.info["seed"] == 0 and sc.info["sample_rate_hz"] == 500.0
     assert make_scenario("turnout", duration=0.5).info["mounting"]["value"] == "carbody"
+
+
+@pytest.mark.parametrize(("name", "stated"), [
+    ("braking", {(0.0, 290.0): 0.15, (310.0, 600.0): 0.055, (620.0, 5000.0): 0.10}),
+    ("traction", {(0.0, 450.0): 0.05, (470.0, 2400.0): 0.12, (2420.0, 2900.0): 0.07, (2920.0, 30000.0): 0.12}),
+])
+def test_the_adhesion_a_run_simulates_is_the_one_its_info_states(monkeypatch, name, stated) -> None:
+    """μ(s) handed to the speed simulation, on each stretch the run's info names (dry section, low-adhesion
+    patch, …), equals the stated value there."""
+    captured = {}
+    original = scenarios._simulate_speed
+
+    def spy(track, adhesion, *args, **kwargs):
+        captured["mu"] = adhesion.mu
+        return original(track, adhesion, *args, **kwargs)
+
+    monkeypatch.setattr(scenarios, "_simulate_speed", spy)
+    sc = make_scenario(name, sample_rate=200.0, duration=1.0)
+    values = sc.info["adhesion_mu"]["value"]
+    assert sorted(values.values()) == sorted(set(stated.values()))
+    for (start, end), mu in stated.items():
+        s = np.linspace(start, end, 50)
+        np.testing.assert_array_equal(captured["mu"].value(s), mu, err_msg=f"{name} {start}–{end} m")
+        assert mu in values.values()
