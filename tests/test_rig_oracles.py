@@ -277,6 +277,9 @@ def test_the_robot_of_a_log_is_the_one_whose_joint_names_it_carries() -> None:
     assert ur10.joint_names == ur5.joint_names  # the UR family shares its joint names: no single robot
     assert robot_of(tuple(f"q_{j}" for j in ur10.joint_names)) is None
     assert robot_of(("q_a", "q_b")) is None
+    smart_columns = tuple(f"q_{j}" for j in smart.joint_names)
+    assert robot_of(smart_columns + ("q_gripper",)) is None  # the same names and one more: not that robot
+    assert robot_of(smart_columns[:-1] + ("q_zz",)) is None  # a different last name (sorts after the robot's)
 
 
 @pytest.mark.parametrize(("text", "message"), [
