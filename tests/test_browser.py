@@ -523,10 +523,10 @@ def typed_numbers_in_chromium(app: Workbench, page, submitted: list[ParameterSet
 LAYOUT_PROBE = """() => ({
     frames: window.__viserTestpoints.rendererInfo.render.frame,
     sensor: window.__viserMutable.nodeRefFromName['/sensor'].position.toArray(),
-    plot: document.querySelector('.uplot canvas').getBoundingClientRect().width,
+    plot: Math.max(...Array.from(document.querySelectorAll('.uplot canvas')).map(c => c.getBoundingClientRect().width)),
 })"""
 """What the page shows: three.js's count of rendered frames, the sensor frame's position in the page's scene, the
-width of the first signal plot's canvas."""
+width of the widest plot canvas (a signal plot; the shared page may hold charts of tabs visited before, at width 0)."""
 
 
 @needs_chromium
