@@ -561,9 +561,10 @@ def test_analysis_layout_pauses_the_3d_view_and_the_3d_layout_shows_the_last_pos
             wait_until(lambda: layout.layout == THREE_D)
             page.wait_for_function("n => window.__viserTestpoints.rendererInfo.render.frame > n",
                                    arg=paused["frames"])
+            # the 3-D view took width from the plots (the charts resize on their own observer, a moment later)
+            page.wait_for_function(f"() => ({LAYOUT_PROBE})().plot < 700")
             shown = page.evaluate(LAYOUT_PROBE)
             np.testing.assert_allclose(shown["sensor"], after, atol=1e-6)
-            assert shown["plot"] < 700  # the 3-D view took width from the plots
         finally:
             layout.control.value = ANALYSIS  # the module's other tests start in the default layout
         assert layout.layout == ANALYSIS
