@@ -1,10 +1,16 @@
 """Change → preview, verdict, plots and Bode in headless Chromium, ``braking`` 60 s (issue 19 item 2).
 
-    .venv/bin/python bench/bench_browser.py [--changes 10] [--duration 60] [--screenshot FILE] [--profile]
+    .venv/bin/python bench/bench_browser.py [--changes 10] [--duration 60] [--probe events|poll|both]
+        [--screenshot FILE] [--profile]
 
 For each kind of control (translation-x cutoff, its order, the CLIK Kp gain, the rig's transport delay) the
 script types ``--changes`` new values into the box as a user does (select, type, a short pause, Enter) and
-times, from the Enter, per change:
+times, from the Enter, per change. By default (``--probe events``) the page times itself (:data:`RECORDER`): the
+Enter's keydown, the DOM changes that show the PREVIEW and the result number, the Bode canvas' redraw, each to the
+end of the second animation frame after it, and nothing polls the page meanwhile. ``--probe poll`` is the way
+earlier stops timed it (Playwright polling ``document.body.innerText`` every frame and the Bode canvas encoded as
+a PNG every 10 ms, on the page's main thread, the one that draws the result); ``--probe both`` alternates the two
+in one process, which measures what the probes cost. Per change:
 
 * **preview**: the verdict line shows the coarse pass's PREVIEW (:mod:`app.recompute`), then two animation
   frames: its plots came in the same batch as, and before, the verdict, and uPlot draws on the next frame (a
@@ -159,6 +165,87 @@ TOGGLE_3D = """([hide, css]) => {
 """Take the 3-D view out of the page (or put it back) with :data:`app.layout_view.HIDE_3D_STYLE`."""
 
 
+RECORDER = """() => {
+    if (window.__wwLatency) return;
+    const rec = window.__wwLatency = {armed: false, target: 0, bodeTitle: '', enter: null, times: {}};
+    const stamp = key => {
+        if (rec.times[key] !== undefined) return;
+        rec.times[key] = performance.now();
+        requestAnimationFrame(() => requestAnimationFrame(() => { rec.times[key + ' painted'] = performance.now(); }));
+    };
+    document.addEventListener('keydown', event => {
+        if (rec.armed && event.key === 'Enter' && rec.enter === null) rec.enter = event.timeStamp;
+    }, true);
+    new MutationObserver(records => {
+        if (rec.enter === null) return;
+        for (const record of records) {
+            const element = record.target.nodeType === 1 ? record.target : record.target.parentElement;
+            if (!element) continue;
+            const text = element.textContent || '';
+            if (text.includes('PREVIEW') && (element.closest('.ww-verdict') || element.querySelector('.ww-verdict')))
+                stamp('preview');
+            const match = text.match(/result #(\\d+)/);
+            if (match && +match[1] >= rec.target) stamp('result');
+        }
+    }).observe(document.body, {subtree: true, childList: true, characterData: true});
+    const clear = CanvasRenderingContext2D.prototype.clearRect;
+    CanvasRenderingContext2D.prototype.clearRect = function (...args) {
+        if (rec.enter !== null && rec.times.bode === undefined && rec.bodeTitle) {
+            const title = (this.canvas.closest('.uplot') || {querySelector: () => null}).querySelector('.u-title');
+            if (title && title.textContent.includes(rec.bodeTitle)) stamp('bode');
+        }
+        return clear.apply(this, args);
+    };
+}"""
+"""The page's own clock for :func:`measure_events` (installed once): the Enter's ``keydown`` time stamp, the first
+DOM change that shows the PREVIEW on the verdict line and the one that shows result #n on the status line (a
+MutationObserver reads only the changed nodes' text), the first redraw of the Bode magnitude canvas (uPlot clears a
+canvas before each draw: ``clearRect`` is wrapped), each followed by the end of the second animation frame after it
+(painted). Nothing polls the page while a change is under way: the old probes (:func:`measure`, ``--probe poll``)
+read ``document.body.innerText`` and encoded the Bode canvas as a PNG every 10 ms or every frame, on the same main
+thread that draws the result."""
+ARM = """([target, bodeTitle]) => {
+    const rec = window.__wwLatency;
+    Object.assign(rec, {armed: true, target, bodeTitle, enter: null, times: {}});
+}"""
+DONE = """([preview, bode]) => {
+    const t = window.__wwLatency.times;
+    return t['result painted'] !== undefined && (!bode || t['bode painted'] !== undefined) ? t : null;
+}"""
+
+
+def measure_events(page, app, clock: ServerClock, label: str, values: list[str], nth: int = 0,  # noqa: ANN001
+                   bode: bool = False, hide_3d: list[bool] | None = None) -> dict[str, list[float]]:
+    """As :func:`measure`, timed by the page itself (:data:`RECORDER`): from the Enter's ``keydown`` to the frame
+    after the PREVIEW, the whole result (verdict; plots: their data came in the same batch, before it) and the
+    Bode's redraw. Python waits with one cheap read of the recorder every 50 ms."""
+    page.evaluate(RECORDER)
+    out: dict[str, list[float]] = {k: [] for k in COLUMNS}
+    for index, value in enumerate(values):
+        assert app.wait(120)
+        if hide_3d is not None:
+            show_3d(page, app, not hide_3d[index])
+        page.evaluate(ARM, [app.results + 1, BODE if bode else ""])
+        clock.previewed = 0.0
+        page_cpu = page_task_seconds(page)
+        type_value(page, label, value, nth)
+        times = page.wait_for_function(DONE, arg=[True, bode], polling=50, timeout=120_000).json_value()
+        enter = page.evaluate("() => window.__wwLatency.enter")
+        since = {key: (stamp - enter) / 1000.0 for key, stamp in times.items()}
+        out["preview"].append(since.get("preview painted", math.nan))
+        out["preview page busy"].append(math.nan)
+        out["verdict"].append(since["result"])
+        out["plots"].append(since["result painted"])
+        if bode:
+            out["bode"].append(since["bode painted"])
+        out["page busy"].append(page_task_seconds(page) - page_cpu)
+        assert app.wait(120)
+        out["server"].append(float(app.last_elapsed or 0.0))
+        out["server CPU"].append(clock.cpu)
+        out["preview server"].append(clock.previewed - clock.submitted if clock.previewed else math.nan)
+    return out
+
+
 def measure(page, app, clock: ServerClock, label: str, values: list[str], nth: int = 0,  # noqa: ANN001
             bode: bool = False, hide_3d: list[bool] | None = None) -> dict[str, list[float]]:
     """Per change: seconds from Enter to the preview (+ its plots), the verdict, the redrawn plots, the redrawn
@@ -309,6 +396,11 @@ def main() -> None:
                         help="the 3-D view's share: 2 × --changes per control, in pairs 3-D, 3-D, Analysis, Analysis, "
                              "… (the page layout; on a tree without it, app.layout_view.HIDE_3D_STYLE), so both see "
                              "the same values and the same load; one row per control and state")
+    parser.add_argument("--probe", choices=("events", "poll", "both"), default="events",
+                        help="how a change is timed: events (default: the page's own clock, nothing polls the page "
+                             "meanwhile, measure_events), poll (the old probes: document.body.innerText and the "
+                             "Bode canvas as PNG read every 10 ms or frame, measure), or both, alternating change by "
+                             "change in this process (one row per control and probe: what the probes cost)")
     parser.add_argument("--profile", action="store_true",
                         help="instead of the timings: per change, the messages and bytes sent, the charts the page "
                              "rebuilds and a trace of its main thread (scripting, layout, paint, WebGL readback)")
@@ -338,13 +430,24 @@ def main() -> None:
                 ("CLIK gain", "Kp position gain (1/s)", ["90", "100"], False),
                 ("rig delay", "transport delay (ms)", ["20", "25"], False)]
             kinds: dict[str, dict[str, list[float]]] = {}
+            timer = measure if args.probe == "poll" else measure_events
             for kind, label, pair, bode in plan:
+                if args.probe == "both":
+                    probes = {"events": measure_events, "poll": measure}
+                    for probe in probes:
+                        kinds[f"{kind}, {probe}"] = {k: [] for k in COLUMNS}
+                    for i in range(2 * n):  # pairs of changes by each probe in turn: the same load and values
+                        probe = ("events", "poll")[(i // 2) % 2]
+                        times = probes[probe](page, app, clock, label, [pair[i % 2]], bode=bode)
+                        for k, v in times.items():
+                            kinds[f"{kind}, {probe}"][k] += v
+                    continue
                 if not args.compare_3d:
-                    kinds[kind] = measure(page, app, clock, label, [pair[i % 2] for i in range(n)], bode=bode)
+                    kinds[kind] = timer(page, app, clock, label, [pair[i % 2] for i in range(n)], bode=bode)
                     continue
                 hidden = [(i // 2) % 2 == 1 for i in range(2 * n)]
-                times = measure(page, app, clock, label, [pair[i % 2] for i in range(2 * n)], bode=bode,
-                                hide_3d=hidden)
+                times = timer(page, app, clock, label, [pair[i % 2] for i in range(2 * n)], bode=bode,
+                              hide_3d=hidden)
                 for state in (False, True):
                     kinds[f"{kind}, 3-D {'hidden' if state else 'shown'}"] = {
                         k: [v for v, h in zip(times[k], hidden, strict=False) if h == state] for k in times}
