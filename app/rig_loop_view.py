@@ -4,6 +4,8 @@
    ``sessions/rig-loop/<stamp>/it0`` — the run whose program the arm plays (Robot tab → Export to robot);
 2. upload the joint log the arm recorded (``t,q_<joint>`` CSV, our UR replay record, a ur_rtde recording or a
    C4G Open log; a rosbag2 folder cannot be uploaded: use ``workbench iterate``), optionally the log's offset;
+   optionally a trusted reference IMU's recording (the sensor test's formats), whose error is learned instead of
+   the encoders' above 0.1 Hz (``workbench iterate --imu``, :mod:`pipeline.rig.learning.imu_error`);
 3. "Iterate" runs :func:`pipeline.rig.learning.iterate.iterate` (off the GUI thread) into ``it<k+1>``: the
    iteration table, the verdict on ``meas_*`` and the overlay ``meas_*`` against the reference;
 4. "Build the next program" downloads the program of the latest folder (the same build and checker as
@@ -58,6 +60,8 @@ class RigLoopView:
         self.folders: list[Path] = []  # it0, it1, … of the current loop
         self.log_path: Path | None = None
         self.log_name = ""
+        self.imu_path: Path | None = None  # a reference IMU's recording, learned from instead of the encoders
+        self.imu_name = ""
         self.error: str | None = None
         self.report: dict | None = None
         self._done = threading.Event()
@@ -75,6 +79,13 @@ class RigLoopView:
                                                      f"{MAX_UPLOAD_BYTES // (1024 * 1024)} MB")
             self.format = gui.add_dropdown("log format", FORMATS, initial_value="auto",
                                            hint="auto: recognised from the file")
+            self.imu_upload = gui.add_upload_button(
+                "Upload a reference IMU recording (optional)", icon=viser.Icon.UPLOAD, mime_type="*/*", disabled=True,
+                hint="a trusted IMU on the flange, in a sensor-test format: its error is learned instead of the "
+                     "encoders' above 0.1 Hz (it sees flange compliance and backlash, which they cannot)")
+            self.imu_md = gui.add_markdown("")
+            self.imu_forget = gui.add_button("Learn from the encoders only", icon=viser.Icon.X, visible=False,
+                                             hint="forget the uploaded IMU recording")
             self.offset = gui.add_text("log offset (s)", "", hint="log time − run time when known (a log on "
                                        "the run's clock: 0); empty: estimated by cross-correlation")
             self.iterate_button = gui.add_button("Iterate", icon=viser.Icon.PLAYER_PLAY, disabled=True,
@@ -95,6 +106,8 @@ class RigLoopView:
             app.guard.remember(handle)
         self.start_button.on_click(lambda event: self.start(event.client))
         self.upload.on_upload(lambda event: self.use_log(*uploads.take_upload(self.upload), event.client))
+        self.imu_upload.on_upload(lambda event: self.use_imu(*uploads.take_upload(self.imu_upload), event.client))
+        self.imu_forget.on_click(lambda _event: self.forget_imu())
         self.iterate_button.on_click(lambda event: self.begin(event.client))
         self.program_button.on_click(lambda event: self.send_program(event.client))
 
@@ -125,29 +138,31 @@ class RigLoopView:
             return False
         self.folders = [root / "it0"]
         self.report = None
-        self.upload.disabled = False
+        self.forget_imu()
+        self.upload.disabled = self.imu_upload.disabled = False
         self.program_button.disabled = False
         self.table_md.content = ""
         self.status_md.content = f"loop started in `{root.name}`: export the program (Robot tab), play it, " \
                                  "upload the joint log"
         return True
 
-    def use_log(self, filename: str, content: bytes, client: Any = None) -> bool:
-        """Store the uploaded log next to the loop's folders (sanitised name, atomic write)."""
+    def _store(self, filename: str, content: bytes, kind: str, client: Any) -> Path | None:
+        """Store an upload next to the loop's folders (sanitised name, atomic write, counted in the uploads'
+        quota) → its path, or None after a refusal in words."""
         from pipeline.storage.atomic import atomic_open
 
         if not self.folders:
             self._refuse("start the loop from the run on screen first", client)
-            return False
+            return None
         if len(content) > MAX_UPLOAD_BYTES:
             self._refuse(f"{filename[:80]}: larger than {MAX_UPLOAD_BYTES:,} bytes (the upload limit); iterate "
                          "on it outside the browser (README, “The rig loop”)", client)
-            return False
+            return None
         quota = uploads.quota_problem(self.app.sessions_dir, len(content))  # counted with the others (issue 21)
         if quota is not None:
             self._refuse(quota, client)
-            return False
-        stem = uploads.stored_stem(filename, "log")
+            return None
+        stem = uploads.stored_stem(filename, kind)
         suffix = Path(filename).suffix.lower()
         suffix = suffix if suffix in SUFFIXES else ".txt"
         target = self.folders[0].parent / "logs" / hashlib.sha256(content).hexdigest()[:12] / f"{stem}{suffix}"
@@ -157,11 +172,36 @@ class RigLoopView:
                 handle.write(content)
         except OSError as exc:
             self._refuse(f"{target.name}: {exc.strerror or exc}; check the server's sessions folder", client)
+            return None
+        return target
+
+    def use_log(self, filename: str, content: bytes, client: Any = None) -> bool:
+        """Store the uploaded joint log (:meth:`_store`); Iterate is enabled."""
+        target = self._store(filename, content, "log", client)
+        if target is None:
             return False
-        self.log_path, self.log_name = target, f"{stem}{suffix}"
+        self.log_path, self.log_name = target, target.name
         self.iterate_button.disabled = False
         self.status_md.content = f"log **{self.log_name}** ({len(content) / 1e6:.2f} MB): press Iterate"
         return True
+
+    def use_imu(self, filename: str, content: bytes, client: Any = None) -> bool:
+        """Store the uploaded reference IMU recording (:meth:`_store`): the next iterations learn from it. Its
+        format and clock are read by the iteration (a bad file is refused there, in one line)."""
+        target = self._store(filename, content, "imu", client)
+        if target is None:
+            return False
+        self.imu_path, self.imu_name = target, target.name
+        self.imu_md.content = (f"<small>learning from the IMU recording **{self.imu_name}** "
+                               f"({len(content) / 1e6:.2f} MB) above 0.1 Hz, the encoders below</small>")
+        self.imu_forget.visible = True
+        return True
+
+    def forget_imu(self) -> None:
+        """Learn from the encoders only again."""
+        self.imu_path, self.imu_name = None, ""
+        self.imu_md.content = ""
+        self.imu_forget.visible = False
 
     def _offset(self) -> float | None:
         text = str(self.offset.value).strip()
@@ -191,19 +231,21 @@ class RigLoopView:
         self._done.clear()
         self.iterate_button.disabled = True
         self.status_md.content = f"iterating on **{self.log_name}**…"
-        args = (self.folders[-1], self.log_path, str(self.format.value), offset, client)
+        args = (self.folders[-1], self.log_path, self.imu_path, str(self.format.value), offset, client)
         threading.Thread(target=self._run, args=args, name="rig-loop", daemon=True).start()
         return True
 
-    def _run(self, folder: Path, log: Path, fmt: str, offset: float | None, client: Any) -> None:
+    def _run(self, folder: Path, log: Path, imu: Path | None, fmt: str, offset: float | None, client: Any) -> None:
         from pipeline.rig.learning.iterate import iterate
 
         started = time.perf_counter()
         target = folder.parent / f"it{len(self.folders)}"
         try:
-            result = iterate(folder, log, target, offset=offset, measured_format=fmt)  # type: ignore[arg-type]
+            result = iterate(folder, log, target, offset=offset, measured_format=fmt,  # type: ignore[arg-type]
+                             imu=imu)
         except WorkbenchError as exc:
-            self._refuse(str(exc).replace(str(log), self.log_name), client)
+            message = str(exc).replace(str(log), self.log_name)
+            self._refuse(message if imu is None else message.replace(str(imu), self.imu_name), client)
         except Exception as exc:  # noqa: BLE001 — one line, never a traceback
             self._refuse(f"iteration failed ({type(exc).__name__}): {exc}", client)
         else:
@@ -213,8 +255,9 @@ class RigLoopView:
             with self.app.server.atomic():
                 self.table_md.content = iteration_table(result.report).markdown()
                 self._show_overlay(result)
+            learned = "" if imu is None else f", learned from the IMU recording **{self.imu_name}**"
             self.status_md.content = (f"iteration {result.entry['iteration']} written to `{target.name}` in "
-                                      f"{time.perf_counter() - started:.1f} s: build the next program")
+                                      f"{time.perf_counter() - started:.1f} s{learned}: build the next program")
         finally:
             self.iterate_button.disabled = False
             self._done.set()

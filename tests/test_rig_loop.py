@@ -728,9 +728,27 @@ def test_the_rig_loop_view_iterates_an_uploaded_log_and_builds_the_next_program(
         np.testing.assert_allclose(wx.data[2], measured_si * 180.0 / np.pi, rtol=1e-12)
         filename, content = view.program()
         assert filename.endswith(".c4g") and content.startswith(b"#")
+        # the next play, with a reference IMU on the flange: its recording is learned from (iterate --imu)
+        from pipeline.rig.twin.files import write_twin_outputs
+
+        run = load_run(view.folders[1])
+        paths = write_twin_outputs(play(twin_params("smart_six", "harder", seed=SEED), run.t,
+                                        np.asarray(run.command)), tmp_path / "play1.csv", "it1")
+        assert view.use_log("play1.csv", paths["joints"].read_bytes())
+        assert view.use_imu("flange imu.csv", paths["imu"].read_bytes())
+        assert "flange_imu.csv" in view.imu_md.content and view.imu_forget.visible
+        assert view.begin() and view.wait(120) and view.error is None, view.error
+        report = json.loads((view.folders[2] / "report.json").read_text())
+        signal = report["loop"]["iterations"][-1]["error_signal"]
+        assert signal != "encoders", "the uploaded IMU recording was not learned from"
+        assert signal["from"] == "imu recording" and signal["source"].endswith("flange_imu.csv")
+        assert "learned from the IMU recording **flange_imu.csv**" in view.status_md.content
+        assert str(tmp_path) not in view.status_md.content + view.imu_md.content  # no server path on the page
+        view.forget_imu()
+        assert view.imu_path is None and not view.imu_forget.visible and view.imu_md.content == ""
         assert view.use_log("broken.csv", b"t,q_joint_1\n0,nan\n")
         assert view.begin() and view.wait(60)
-        assert view.error is not None and "\n" not in view.error and len(view.folders) == 2
+        assert view.error is not None and "\n" not in view.error and len(view.folders) == 3
     finally:
         workbench.close()
         server.stop()
