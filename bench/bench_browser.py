@@ -214,6 +214,14 @@ DONE = """([preview, bode]) => {
 }"""
 
 
+def record_server(out: dict[str, list[float]], app, clock: ServerClock) -> None:  # noqa: ANN001
+    """The server's share of the change just timed, once its request is done: wall, worker CPU, submit → preview."""
+    assert app.wait(120)
+    out["server"].append(float(app.last_elapsed or 0.0))
+    out["server CPU"].append(clock.cpu)
+    out["preview server"].append(clock.previewed - clock.submitted if clock.previewed else math.nan)
+
+
 def measure_events(page, app, clock: ServerClock, label: str, values: list[str], nth: int = 0,  # noqa: ANN001
                    bode: bool = False, hide_3d: list[bool] | None = None) -> dict[str, list[float]]:
     """As :func:`measure`, timed by the page itself (:data:`RECORDER`): from the Enter's ``keydown`` to the frame
@@ -239,10 +247,7 @@ def measure_events(page, app, clock: ServerClock, label: str, values: list[str],
         if bode:
             out["bode"].append(since["bode painted"])
         out["page busy"].append(page_task_seconds(page) - page_cpu)
-        assert app.wait(120)
-        out["server"].append(float(app.last_elapsed or 0.0))
-        out["server CPU"].append(clock.cpu)
-        out["preview server"].append(clock.previewed - clock.submitted if clock.previewed else math.nan)
+        record_server(out, app, clock)
     return out
 
 
@@ -277,10 +282,7 @@ def measure(page, app, clock: ServerClock, label: str, values: list[str], nth: i
         page.evaluate(TWO_FRAMES)  # the plots' data came before the status line (one batch): drawn by then
         out["plots"].append(time.perf_counter() - start)
         out["page busy"].append(page_task_seconds(page) - page_cpu)
-        assert app.wait(120)
-        out["server"].append(float(app.last_elapsed or 0.0))
-        out["server CPU"].append(clock.cpu)
-        out["preview server"].append(clock.previewed - clock.submitted if clock.previewed else math.nan)
+        record_server(out, app, clock)
     return out
 
 
