@@ -69,10 +69,12 @@ def identified_rig(robot: str, variant: str, folder: Path) -> Path:
 def loop_case(folder: Path, robot: str, scenario: str, mode: str, variant: str, iterations: int,
               friction_scale: float = 1.0, rig: Path | None = None, duration: float = 60.0,
               gain: float = 1.0, linear_step: bool = False, drift_speed: float | None = None,
-              drift_groups: str | None = None) -> list[dict]:
+              drift_groups: str | None = None, drift_range: float | None = None,
+              clik_params: dict | None = None) -> list[dict]:
+    """``clik_params``: further ``clik.*`` parameters of the run (the drift arguments win)."""
     params = folder / "params.json"
-    drift = {"drift_speed": drift_speed, "drift_groups": drift_groups}
-    clik = {"clik": {k: v for k, v in drift.items() if v is not None}}
+    drift = {"drift_speed": drift_speed, "drift_groups": drift_groups, "drift_range": drift_range}
+    clik = {"clik": {**(clik_params or {}), **{k: v for k, v in drift.items() if v is not None}}}
     params.write_text(json.dumps({"scenario": {"duration": duration}, **clik}))
     current = folder / "it0"
     args = ["run", "--scenario", scenario, "--robot", robot, "--mode", mode, "--params", str(params),
@@ -146,13 +148,17 @@ def main() -> None:
                         help="gyro-mode null-space drift of the pitch joints, rad/s (clik.drift_speed; 0 = off)")
     parser.add_argument("--drift-groups", choices=("pitch", "parallel"), default=None,
                         help="which parallel-axis groups drift (clik.drift_groups)")
+    parser.add_argument("--drift-range", type=float, default=None,
+                        help="how far the sensor drifts before the drift reverses, m (clik.drift_range)")
+    parser.add_argument("--robots", nargs="+", choices=("smart_six", "ur10"), default=("smart_six", "ur10"),
+                        help="which robots to run")
     parser.add_argument("--only", nargs="+", choices=("accel", "gyro", "robust"), default=("accel", "gyro", "robust"),
                         help="which tables to run")
     args = parser.parse_args()
     started = time.perf_counter()
     cpu_started = time.process_time()
     cases = []
-    for robot in ("smart_six", "ur10"):
+    for robot in args.robots:
         for scenario in ("braking", "traction"):
             for variant in (("harder",) if args.quick else ("nominal", "harder")):
                 cases.append((robot, scenario, "accel", variant))
@@ -172,9 +178,9 @@ def main() -> None:
             results[name] = loop_case(folder, robot, scenario, mode, twin_variant, args.iterations,
                                       friction_scale=0.0 if without else 1.0, gain=args.gain,
                                       linear_step=args.linear_step, drift_speed=args.drift_speed,
-                                      drift_groups=args.drift_groups)
+                                      drift_groups=args.drift_groups, drift_range=args.drift_range)
             print(table(name, {name: results[name]}), flush=True)
-        for robot in (("smart_six", "ur10") if "robust" in args.only else ()):
+        for robot in (args.robots if "robust" in args.only else ()):
             rig = identified_rig(robot, "harder", root / f"identify-{robot}")
             for scenario in ("braking", "traction"):
                 name = f"{robot} {scenario} accel harder, identified, friction ×2"

@@ -280,7 +280,8 @@ def run_clik_reference(
 
     q = np.array(robot.neutral_q if q_start is None else q_start, dtype=float)
     gyro_redundant = redundant and not accel_mode
-    drift = drift_velocity(robot, q, params.drift_speed, params.drift_groups) if gyro_redundant else np.zeros(nv)
+    drift = (drift_velocity(robot, q, params.drift_speed, params.drift_groups, params.drift_double)
+             if gyro_redundant else np.zeros(nv))
     drifting = bool(np.any(drift))
     position_target = np.array(neutral_position, dtype=float)  # p_t: the neutral position, moved by the drift
     drift_heading, drift_factor = 1.0, 1.0  # the drift's direction (±1) and the factor that ramps towards it

@@ -39,7 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from pipeline.kinematics.manipulability import manipulability_gradient_analytic
-from pipeline.kinematics.robots import Robot
+from pipeline.kinematics.robots import DriftDouble, Robot
 
 LIMIT_MARGIN = 0.05  # rad: a drifting joint this close to a position limit reverses the drift
 REVERSAL_TIME = 2.0  # s: a reversal ramps b from +b to −b over this time (a step would hit acceleration limits)
@@ -60,24 +60,35 @@ def parallel_axis_groups(axes: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]
     return [(np.array(g, dtype=int), np.sign(axes[g] @ axes[g[0]])) for g in groups]
 
 
-def drift_pattern(count: int) -> np.ndarray:
-    """Coefficients c (Σ c = 0, min |c| = 1) over ``count`` ≥ 2 parallel joints: alternating signs, the first
-    negative one taking the remainder (3 joints: +1, −2, +1; 2: +1, −1; 4: +1, −1, +1, −1)."""
+def drift_pattern(count: int, double: DriftDouble = "middle") -> np.ndarray:
+    """Coefficients c (Σ c = 0, min |c| = 1) over ``count`` ≥ 2 parallel joints (in chain order).
+
+    ``double`` says which joint takes the remainder: "middle" — alternating signs, the first negative one taking
+    it (3 joints: +1, −2, +1; 2: +1, −1; 4: +1, −1, +1, −1); "last" — the joint farthest out along the chain (the
+    wrist pitch joint of a pitch group) runs at (count − 1)× the speed against the others (3 joints: +1, +1, −2;
+    2: +1, −1)."""
+    if double == "last":
+        c = np.ones(count)
+        c[-1] = 1.0 - count
+        return c
     c = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(count)])
     c[1] -= c.sum()
     return c
 
 
 def drift_velocity(robot: Robot, q_start: np.ndarray, speed: float,
-                   groups: Literal["pitch", "parallel"] = "pitch") -> np.ndarray:
+                   groups: Literal["pitch", "parallel"] = "pitch",
+                   double: DriftDouble | Literal["robot"] = "robot") -> np.ndarray:
     """The joint velocity b of the drift (rad/s, one per joint; zeros when ``speed`` is 0 or the arm has no two
     parallel axes at ``q_start``). The attitude rate it causes is zero: Σ_i b_i z_i = 0 over each group.
     ``groups``: "pitch" — the largest group only (the pitch joints); "parallel" — every group of parallel axes
     (also joints 1 and 6, both vertical at the neutral pose of SMART SiX and UR10: the base turns and the flange
-    turns back)."""
+    turns back). ``double``: which joint of a group takes the remainder (:func:`drift_pattern`); "robot" — the
+    robot's own choice, ``robot.spec.gyro_drift_double`` (why per robot: the module docstring)."""
     b = np.zeros(robot.model.nv)
     if speed <= 0.0:
         return b
+    pattern: DriftDouble = robot.spec.gyro_drift_double if double == "robot" else double
     model = robot.model
     data = model.createData()
     pin.computeJointJacobians(model, data, q_start)
@@ -87,6 +98,6 @@ def drift_velocity(robot: Robot, q_start: np.ndarray, speed: float,
     _, gradient = manipulability_gradient_analytic(model, data, np.asarray(q_start, dtype=float))
     for joints, signs in found[:1] if groups == "pitch" else found:
         part = np.zeros_like(b)
-        part[joints] = speed * signs * drift_pattern(joints.size)
+        part[joints] = speed * signs * drift_pattern(joints.size, pattern)
         b += -part if float(gradient @ part) < 0.0 else part
     return b

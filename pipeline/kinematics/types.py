@@ -59,6 +59,9 @@ class ClikParams:
     drift_speed: float = Field(0.005, ge=0, le=0.05)
     drift_range: float = Field(0.15, gt=0, le=1.0)
     drift_groups: Literal["pitch", "parallel"] = "parallel"  # which parallel-axis groups drift (drift.py)
+    # which joint of a group drifts at double speed: "robot" — the robot model's choice (RobotSpec.gyro_drift_double:
+    # SMART SiX "middle", joint 3; the UR arms "last", wrist 1), or "middle" / "last" for every robot (drift.py)
+    drift_double: Literal["robot", "middle", "last"] = "robot"
     feedforward: Literal["step", "instant"] = "step"  # see task_reference
     backend: Literal["fast", "pinocchio"] = "fast"  # compiled serial-chain step or pinocchio reference
 

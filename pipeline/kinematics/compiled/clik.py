@@ -504,7 +504,8 @@ def run_clik_fast(
         raise RobotError(f"q_start: expected {nv} joint angles, got shape {state_q.shape}")
     state_dq = np.zeros(nv)
     if redundant and not accel_mode:
-        drift = drift_velocity(robot, state_q, params.drift_speed, params.drift_groups)
+        drift = drift_velocity(robot, state_q, params.drift_speed, params.drift_groups,
+                               params.drift_double)
     position_target = np.array(neutral_position, dtype=np.float64)
     drift_state = np.ones(2)  # heading, factor
     first_step = np.full((3, nv), -1, dtype=np.int64)
