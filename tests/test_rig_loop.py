@@ -380,18 +380,21 @@ def _write_log(path: Path, t: np.ndarray, q: np.ndarray, names: tuple[str, ...])
 
 
 def _loop(folder: Path, robot: str, scenario: str, mode: str, duration: float, iterations: int,
-          friction: bool = True, linear_step: bool = False, drift_speed: float | None = None) -> dict:
+          friction: bool = True, linear_step: bool = False, drift_speed: float | None = None,
+          drift_double: str | None = None) -> dict:
     """Run, then ``iterations`` times: play on the twin (``friction`` False: the same twin without friction),
     write the joint log, iterate (``linear_step``: the linear update alone, ``iterate(friction=None)``); finally
     play the last command once more. Returns the reports, the twin logs, the played commands and the folders.
-    ``drift_speed``: the run's ``clik.drift_speed`` (None: the default, the gyro-mode null-space drift)."""
+    ``drift_speed``, ``drift_double``: the run's ``clik.drift_speed`` and ``clik.drift_double`` (None: the
+    defaults of the gyro-mode null-space drift)."""
     from app.cli import main
     from pipeline.programs.rundir import load_run
     from pipeline.rig.learning.iterate import iterate
     from pipeline.rig.twin import play, twin_params
 
     params = folder / "params.json"
-    clik = {} if drift_speed is None else {"clik": {"drift_speed": drift_speed}}
+    drift = {"drift_speed": drift_speed, "drift_double": drift_double}
+    clik = {"clik": {key: value for key, value in drift.items() if value is not None}}
     params.write_text(json.dumps({"scenario": {"duration": duration}, **clik}))
     run_dir = folder / "it0"
     assert main(["run", "--scenario", scenario, "--robot", robot, "--mode", mode, "--params", str(params),
@@ -423,6 +426,9 @@ CASES = {  # (robot, scenario, mode, duration s, iterations[, friction]): one fu
     # the cause, measured without the null-space drift (the drift takes the reversals of the pitch joints away)
     "smart_six-braking-gyro-linear": ("smart_six", "braking", "gyro", 12.0, 2, True, True, 0.0),
     "smart_six-braking-gyro-no-friction": ("smart_six", "braking", "gyro", 12.0, 2, False),
+    "ur10-braking-gyro": ("ur10", "braking", "gyro", 12.0, 3),
+    # the drift pattern before i18g: the middle pitch joint (3) at twice the speed, wrist 1 (4) at the speed
+    "ur10-braking-gyro-middle": ("ur10", "braking", "gyro", 12.0, 3, True, False, None, "middle"),
 }
 _LOOPS: dict[str, dict] = {}
 
@@ -486,6 +492,49 @@ def test_the_loop_in_gyro_mode_on_the_harder_twin_meets_two_percent(loops) -> No
         assert measured[channel] <= 0.02, (channel, measured)
         assert own[channel].nrmse <= 0.02, (channel, own[channel].nrmse)
         assert own[channel].energetic_coherence >= 0.95
+
+
+def _twin_gyro(case: dict) -> dict[str, float]:
+    """wx/wy/wz NRMSE of the twin's own gyro on the play of the last command against the run's reference."""
+    from pipeline.evaluation.metrics import MetricsParams, signal_metrics
+    from pipeline.programs.rundir import load_run
+
+    run = load_run(case["folders"][0], with_imu=True)
+    own, _ = signal_metrics(np.asarray(run.reference_imu), case["logs"][-1].readings, 1.0 / run.period,
+                            MetricsParams())
+    return {name: own[name].nrmse for name in ("wx", "wy", "wz")}
+
+
+def test_the_ur10_gyro_loop_meets_two_percent_with_wrist_1_drifting_at_twice_the_speed(loops) -> None:
+    """UR10 braking gyro (12 s, harder twin, three updates of the friction-aware step): with the default drift
+    pattern — wrist 1 (joint 4), the pitch joint whose friction costs wy most, at twice ``drift_speed`` — wx/wy/wz
+    ≤ 2 % on the twin's own gyro (the independent oracle) and on meas_*, wy falling at every play (measured
+    7.95 → 2.27 → 1.70 → 1.45 %). The same case with the pattern before it (joint 3 at twice the speed,
+    ``clik.drift_double`` "middle") misses: wy 10.28 → 4.00 → 3.27 → 2.77 % — what this test guards."""
+    from pipeline.kinematics.drift import drift_velocity
+    from pipeline.kinematics.robots import load_robot
+
+    robot = load_robot("ur10")
+    b = drift_velocity(robot, np.asarray(robot.neutral_q), 0.005, "parallel")
+    assert np.abs(b[3]) == pytest.approx(0.010) and np.abs(b[1:3]).tolist() == pytest.approx([0.005, 0.005])
+    case = loops("ur10-braking-gyro")
+    history = _history(case)
+    own = _twin_gyro(case)
+    measured = _gyro_nrmse(case, _ideal(case) - np.asarray(case["logs"][-1].q))
+    wy = [entry["channels"]["wy"]["nrmse"] for entry in history] + [measured["wy"]]
+    assert all(b < a for a, b in zip(wy, wy[1:], strict=False)), wy
+    for channel in ("wx", "wy", "wz"):
+        assert own[channel] <= 0.02, (channel, own)
+        assert measured[channel] <= 0.02, (channel, measured)
+    before = _twin_gyro(loops("ur10-braking-gyro-middle"))
+    assert before["wy"] > 0.025, before  # the case can fail: the old pattern leaves wy above 2 %
+
+
+def _ideal(case: dict) -> np.ndarray:
+    """The ideal joints q_* of the case's first run."""
+    from pipeline.programs.rundir import load_run
+
+    return np.asarray(load_run(case["folders"][0]).ideal)
 
 
 def _gyro_nrmse(case: dict, error: np.ndarray) -> dict[str, float]:

@@ -39,11 +39,13 @@ import numpy as np
 import pinocchio as pin
 
 from pipeline.kinematics.manipulability import manipulability_gradient_analytic
-from pipeline.kinematics.robots import DriftDouble, Robot
+from pipeline.kinematics.robots import Robot
 
 LIMIT_MARGIN = 0.05  # rad: a drifting joint this close to a position limit reverses the drift
 REVERSAL_TIME = 2.0  # s: a reversal ramps b from +b to −b over this time (a step would hit acceleration limits)
 _PARALLEL = 1e-6  # |z_i × z_j| below this: parallel axes
+
+DriftDouble = Literal["middle", "last"]  # which joint of a parallel-axis group drifts at double speed
 
 
 def parallel_axis_groups(axes: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -60,7 +62,7 @@ def parallel_axis_groups(axes: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]
     return [(np.array(g, dtype=int), np.sign(axes[g] @ axes[g[0]])) for g in groups]
 
 
-def drift_pattern(count: int, double: DriftDouble = "middle") -> np.ndarray:
+def drift_pattern(count: int, double: DriftDouble = "last") -> np.ndarray:
     """Coefficients c (Σ c = 0, min |c| = 1) over ``count`` ≥ 2 parallel joints (in chain order).
 
     ``double`` says which joint takes the remainder: "middle" — alternating signs, the first negative one taking
@@ -77,18 +79,16 @@ def drift_pattern(count: int, double: DriftDouble = "middle") -> np.ndarray:
 
 
 def drift_velocity(robot: Robot, q_start: np.ndarray, speed: float,
-                   groups: Literal["pitch", "parallel"] = "pitch",
-                   double: DriftDouble | Literal["robot"] = "robot") -> np.ndarray:
+                   groups: Literal["pitch", "parallel"] = "pitch", double: DriftDouble = "last") -> np.ndarray:
     """The joint velocity b of the drift (rad/s, one per joint; zeros when ``speed`` is 0 or the arm has no two
     parallel axes at ``q_start``). The attitude rate it causes is zero: Σ_i b_i z_i = 0 over each group.
     ``groups``: "pitch" — the largest group only (the pitch joints); "parallel" — every group of parallel axes
     (also joints 1 and 6, both vertical at the neutral pose of SMART SiX and UR10: the base turns and the flange
-    turns back). ``double``: which joint of a group takes the remainder (:func:`drift_pattern`); "robot" — the
-    robot's own choice, ``robot.spec.gyro_drift_double`` (why per robot: the module docstring)."""
+    turns back). ``double``: which joint of a group takes the remainder (:func:`drift_pattern`; why "last": the
+    module docstring)."""
     b = np.zeros(robot.model.nv)
     if speed <= 0.0:
         return b
-    pattern: DriftDouble = robot.spec.gyro_drift_double if double == "robot" else double
     model = robot.model
     data = model.createData()
     pin.computeJointJacobians(model, data, q_start)
@@ -98,6 +98,6 @@ def drift_velocity(robot: Robot, q_start: np.ndarray, speed: float,
     _, gradient = manipulability_gradient_analytic(model, data, np.asarray(q_start, dtype=float))
     for joints, signs in found[:1] if groups == "pitch" else found:
         part = np.zeros_like(b)
-        part[joints] = speed * signs * drift_pattern(joints.size, pattern)
+        part[joints] = speed * signs * drift_pattern(joints.size, double)
         b += -part if float(gradient @ part) < 0.0 else part
     return b

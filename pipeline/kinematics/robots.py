@@ -21,7 +21,7 @@ import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -33,8 +33,6 @@ if TYPE_CHECKING:  # yourdfpy is imported lazily: only the display needs it
     import yourdfpy
 
 SENSOR_FRAME_NAME = "imu_sensor"
-
-DriftDouble = Literal["middle", "last"]  # which joint of a parallel-axis group drifts at double speed (drift.py)
 
 
 @dataclass(frozen=True)
@@ -68,10 +66,6 @@ class RobotSpec:
     # (C4G Open 2 ms; UR CB-series 8 ms, e-series 2 ms: see _UR_CB_PERIOD); the run's clik.period must divide it
     controller_period: float = 0.002
     controller_period_source: str = "C4G Open cycle (DESIGN.md, paper §2)"
-    # gyro mode: which joint of a group of parallel axes takes the double share of the null-space drift
-    # (pipeline/kinematics/drift.py, drift_pattern): "middle" (SMART SiX 2, 3, 5 → +1, −2, +1) or "last", the wrist
-    # pitch joint (UR 2, 3, 4 → +1, +1, −2); chosen by measurement on the harder twin, see drift.py
-    gyro_drift_double: DriftDouble = "middle"
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -211,11 +205,6 @@ def _ur_common(name: str, title: str, neutral_deg: Sequence[float], acceleration
         torque_limit_source="UR: published maximum joint torque",
         payload_moment_limit_source="UR: not published",
         controller_period_source=_UR_PERIOD_SOURCE[period],  # type: ignore[index]
-        # wrist 1 (joint 4) is the UR's pitch joint whose friction costs wy most (harder twin, UR10 braking gyro,
-        # friction on one joint at a time, first play: joint 4 wy 7.99 → 10.98 %, joints 2, 3 → 8.29, 8.25 %);
-        # with it at 2× the drift speed wy after five updates 2.98 → 1.14 % (drift.py). Measured on the UR10 twin
-        # only (the twin has no other UR arm); every UR arm shares the wrist.
-        gyro_drift_double="last",
         **fields,  # type: ignore[arg-type]
     )
 

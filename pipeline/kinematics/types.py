@@ -59,9 +59,9 @@ class ClikParams:
     drift_speed: float = Field(0.005, ge=0, le=0.05)
     drift_range: float = Field(0.15, gt=0, le=1.0)
     drift_groups: Literal["pitch", "parallel"] = "parallel"  # which parallel-axis groups drift (drift.py)
-    # which joint of a group drifts at double speed: "robot" — the robot model's choice (RobotSpec.gyro_drift_double:
-    # SMART SiX "middle", joint 3; the UR arms "last", wrist 1), or "middle" / "last" for every robot (drift.py)
-    drift_double: Literal["robot", "middle", "last"] = "robot"
+    # which joint of a group drifts at twice drift_speed: "last" — the one farthest out along the chain, the wrist
+    # pitch joint (SMART SiX 5, UR10 4); "middle" (SMART SiX 3, UR10 3), the pattern before issue 18's i18g (drift.py)
+    drift_double: Literal["middle", "last"] = "last"
     feedforward: Literal["step", "instant"] = "step"  # see task_reference
     backend: Literal["fast", "pinocchio"] = "fast"  # compiled serial-chain step or pinocchio reference
 
