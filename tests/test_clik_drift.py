@@ -54,9 +54,27 @@ def _sign_changes(velocity: np.ndarray, hysteresis: float = 1e-4) -> int:
 
 
 def test_the_drift_pattern_sums_to_zero_with_its_smallest_coefficient_one():
-    np.testing.assert_array_equal(drift_pattern(3), [1.0, -2.0, 1.0])
+    np.testing.assert_array_equal(drift_pattern(3, "middle"), [1.0, -2.0, 1.0])
+    np.testing.assert_array_equal(drift_pattern(2, "middle"), [1.0, -1.0])
+    np.testing.assert_array_equal(drift_pattern(4, "middle"), [1.0, -1.0, 1.0, -1.0])
+    # the default: the last joint along the chain (the wrist pitch joint of a pitch group) takes the remainder
+    np.testing.assert_array_equal(drift_pattern(3), [1.0, 1.0, -2.0])
     np.testing.assert_array_equal(drift_pattern(2), [1.0, -1.0])
-    np.testing.assert_array_equal(drift_pattern(4), [1.0, -1.0, 1.0, -1.0])
+    np.testing.assert_array_equal(drift_pattern(4), [1.0, 1.0, 1.0, -3.0])
+
+
+@pytest.mark.parametrize("name", ["smart_six", "ur10"])
+def test_the_wrist_pitch_joint_drifts_at_twice_the_speed_by_default(name):
+    """The default ``clik.drift_double`` ("last"): the wrist pitch joint (SMART SiX 5, UR10 4, read off the URDFs)
+    at 2× ``drift_speed``, the other pitch joints at 1×; "middle": joint 3 at 2×."""
+    robot = load_robot(name)
+    q = np.asarray(robot.neutral_q, dtype=float)
+    pitch = PITCH_JOINTS[name]
+    speed = ClikParams().drift_speed
+    b = drift_velocity(robot, q, speed, "parallel", ClikParams().drift_double)
+    np.testing.assert_allclose(np.abs(b[pitch]), [speed, speed, 2 * speed], rtol=1e-12)
+    middle = drift_velocity(robot, q, speed, "parallel", "middle")
+    np.testing.assert_allclose(np.abs(middle[pitch]), [speed, 2 * speed, speed], rtol=1e-12)
 
 
 @pytest.mark.parametrize("groups", ["pitch", "parallel"])
@@ -138,9 +156,9 @@ def test_the_drift_reverses_when_the_sensor_has_drifted_its_range():
     offset = np.linalg.norm([pose.translation - neutral.translation for pose in poses], axis=1)
     assert offset.max() > 0.9 * params.drift_range
     assert offset.max() < 1.1 * params.drift_range
-    speed = np.diff(result.q[:, 2]) / PERIOD
+    speed = np.diff(result.q[:, 4]) / PERIOD
     assert _sign_changes(speed) >= 1
-    # the reversal is a ramp: joint 3 (b₃ = 2·5 mrad/s) from +b₃ to −b₃ over REVERSAL_TIME, 0.01 rad/s², not a step
+    # the reversal is a ramp: joint 5 (b₅ = 2·5 mrad/s) from +b₅ to −b₅ over REVERSAL_TIME, 0.01 rad/s², not a step
     acceleration = np.diff(speed)[1000:] / PERIOD  # after the null-space ramp
     assert np.abs(acceleration).max() < 2 * 2 * 0.010 / REVERSAL_TIME
     attitude = np.array([pose.rotation for pose in poses])

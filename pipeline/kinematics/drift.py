@@ -20,15 +20,26 @@ The drift direction: the pitch joints are the largest group of joints whose axes
 (SMART SiX 2, 3, 5; UR10 2, 3, 4); ``drift_groups="parallel"`` (the default) drifts every such group, also
 joints 1 and 6 (vertical at the neutral pose of both arms: the base turns, the flange turns back). Rotations
 about parallel axes add, so a joint velocity with Σ σ_i c_i = 0 over the group (σ_i = ±1 the axis direction
-against the group's first) leaves the attitude unchanged. The pattern is c = (+1, −2, +1) for three joints
-(alternating signs, the middle joint taking the remainder), (+1, −1) for two, scaled so the smallest |b_i| is
-``drift_speed``. Each group's sign follows the manipulability gradient at the start pose, the way the null space
-already moves in the first seconds, so the start's climb and the drift do not meet in a reversal.
+against the group's first) leaves the attitude unchanged. The pattern is c = (+1, +1, −2) for three joints (the
+last joint along the chain, the wrist pitch joint: SMART SiX 5, UR10 4, taking the remainder; ``drift_double``
+"last", the default) or (+1, −2, +1) (the middle one, "middle", the pattern before), (+1, −1) for two, scaled so
+the smallest |b_i| is ``drift_speed``. Each group's sign follows the manipulability gradient at the start pose,
+the way the null space already moves in the first seconds, so the start's climb and the drift do not meet in a
+reversal.
+
+Why the wrist pitch joint takes the double share (issue 18, i18g): on the first play of the model-only command
+(harder twin, braking gyro 60 s, the "middle" pattern, friction on one joint at a time) the wrist pitch joint's
+friction costs wy most — UR10 joint 4 7.99 → 10.98 % (joints 2, 3: 8.29, 8.25 %), SMART SiX joint 5 9.03 →
+10.78 % (joints 2, 3: 9.09, 9.00 %) — and it is the pitch joint that reversed most (UR10 joint 4: 21 sign changes
+against 3 and 8). The roll joint (UR10 5, SMART SiX 4: the only axis along world x at the neutral pose) carries
+wx and is outside every group: no drift can reach it, Σ b_i z_i = 0 forces its b_i to 0 as long as joint 6
+stays parallel to joint 1.
 
 Measured (issue 18; ``bench/rig_loop.py --only gyro``, 60 s, harder twin, wy after five updates on the twin's own
 gyro): without the drift SMART SiX braking 2.98 %, traction 38.8 %, UR10 braking 4.03 %, traction 14.2 %; with
-5 mrad/s on every group 1.81, 0.89, 2.98, 1.21 %, and wx, wz lower in every case too. The pitch joints alone left
-wz of UR10 traction worse (2.95 against 1.91 %).
+5 mrad/s on every group, the middle pattern, 1.81, 0.89, 2.98, 1.21 % (UR10 traction wx 2.17 %), and wx, wz lower
+in every case too. The pitch joints alone left wz of UR10 traction worse (2.95 against 1.91 %). The wrist
+pattern: README "The rig loop" (i18g's table).
 """
 
 from __future__ import annotations

@@ -54,9 +54,11 @@ class ClikParams:
     null_space_ramp: float = Field(1.0, ge=0, le=60)  # s over which the null-space term fades in (0 = at once)
     # gyro mode, manipulability variant: the smallest speed the null-space drift gives each drifting joint (rad/s,
     # 0 = off) and how far the sensor may drift before the drift reverses (m); see pipeline/kinematics/drift.py.
-    # 5 mrad/s on every parallel-axis group: the only setting measured that lowered wx, wy and wz of all four
-    # 60-s gyro cases on the harder twin (bench/rig_loop.py --only gyro; README "The rig loop", issue 18)
-    drift_speed: float = Field(0.005, ge=0, le=0.05)
+    # 6 mrad/s on every parallel-axis group, the wrist pitch joint at twice that: of the settings measured the one
+    # that brought wx, wy and wz of all four 60-s gyro cases on the harder twin to ≤ 2 %, falling at every update
+    # (bench/rig_loop.py --only gyro; README "The rig loop", issue 18, i18g); 5 mrad/s left UR10 traction wy
+    # rising at the last update (1.78 → 1.90 %)
+    drift_speed: float = Field(0.006, ge=0, le=0.05)
     drift_range: float = Field(0.15, gt=0, le=1.0)
     drift_groups: Literal["pitch", "parallel"] = "parallel"  # which parallel-axis groups drift (drift.py)
     # which joint of a group drifts at twice drift_speed: "last" — the one farthest out along the chain, the wrist
