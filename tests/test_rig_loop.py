@@ -508,14 +508,16 @@ def _twin_gyro(case: dict) -> dict[str, float]:
 def test_the_ur10_gyro_loop_meets_two_percent_with_wrist_1_drifting_at_twice_the_speed(loops) -> None:
     """UR10 braking gyro (12 s, harder twin, three updates of the friction-aware step): with the default drift
     pattern — wrist 1 (joint 4), the pitch joint whose friction costs wy most, at twice ``drift_speed`` — wx/wy/wz
-    ≤ 2 % on the twin's own gyro (the independent oracle) and on meas_*, wy falling at every play (measured
-    7.95 → 2.27 → 1.70 → 1.45 %). The same case with the pattern before it (joint 3 at twice the speed,
-    ``clik.drift_double`` "middle") misses: wy 10.28 → 4.00 → 3.27 → 2.77 % — what this test guards."""
+    ≤ 2 % on the twin's own gyro (the independent oracle) and on meas_*, wy falling at every play (measured, twin's
+    own gyro: 8.15 → 2.54 → 1.62 → 1.26 %). The same case with the pattern before it (joint 3 at twice the speed,
+    ``clik.drift_double`` "middle", the same speed) misses: wy 11.23 → 5.61 → 4.41 → 3.61 % — what this test
+    guards (with "middle" as the default this test failed on wy 2.77 %, at 5 mrad/s)."""
+    from pipeline.kinematics.clik import ClikParams
     from pipeline.kinematics.drift import drift_velocity
     from pipeline.kinematics.robots import load_robot
 
     robot = load_robot("ur10")
-    b = drift_velocity(robot, np.asarray(robot.neutral_q), 0.005, "parallel")
+    b = drift_velocity(robot, np.asarray(robot.neutral_q), 0.005, "parallel", ClikParams().drift_double)
     assert np.abs(b[3]) == pytest.approx(0.010) and np.abs(b[1:3]).tolist() == pytest.approx([0.005, 0.005])
     case = loops("ur10-braking-gyro")
     history = _history(case)
