@@ -195,14 +195,17 @@ def test_accel_mode_is_untouched_by_the_drift_setting():
     plain = run_clik(robot, reference, ClikParams(drift_speed=0.0))
     drifting = run_clik(robot, reference, ClikParams(drift_speed=0.005))
     np.testing.assert_array_equal(drifting.q, plain.q)
+    middle = run_clik(robot, reference, ClikParams(drift_speed=0.006, drift_double="middle"))
+    np.testing.assert_array_equal(middle.q, plain.q)
 
 
 def test_on_the_twin_the_drift_keeps_the_pitch_joints_from_reversing():
     """The independent plant: the harder twin (friction, its own servo) plays the 30-s traction gyro command of
     SMART SiX with and without the drift; its true joint speeds (20-ms means of its log) reverse far less often
     on the pitch joints 2, 3, 5 with the drift, counted after 15 s (before that the manipulability gradient's
-    climb moves them in one sign anyway). Measured, joints 1–6: 30/37/32/23/31/27 reversals without, 1/1/1/23/1/1
-    with the default (joint 4, the forearm roll, is in no parallel group)."""
+    climb moves them in one sign anyway). Measured, joints 1–6: 30/37/32/23/31/27 reversals without, 1/1/1/21/1/1
+    with 5 mrad/s and the default wrist pattern (1/1/1/23/1/1 with the middle pattern; joint 4, the forearm roll,
+    is in no parallel group)."""
     from pipeline.files.params import params_from_dict
     from pipeline.rig.twin import play, twin_params
     from pipeline.runner import run
