@@ -254,10 +254,11 @@ def clik_panel(gui: viser.GuiApi, clik: dict[str, Any], folders: dict[str, Any] 
         position_return = slider(gui, ("clik", "position_return_gain"), "position return gain", 0.0, 100.0, 0.5,
                                  float(clik["position_return_gain"]), unit="1/s",
                                  hint="gyro mode, manipulability variant: keeps the free position near P(0)")
-        drift = slider(gui, ("clik", "drift_speed"), "pitch-joint drift", 0.0, 10.0, 0.5,
+        drift = slider(gui, ("clik", "drift_speed"), "joint drift", 0.0, 10.0, 0.5,
                        float(clik["drift_speed"]) * 1000.0, unit="mrad/s",
-                       hint="gyro mode, manipulability variant: the free position drifts so the pitch joints never "
-                            "reverse (friction); 0 = off")
+                       hint="gyro mode, manipulability variant: the joints of each parallel-axis group drift in the "
+                            "null space (the wrist pitch at twice this speed) so they never reverse (friction); "
+                            "0 = off")
         drift.to_ui, drift.from_ui = (lambda s: round(s * 1000.0, 2)), (lambda mrad: mrad / 1000.0)
         feedforward = gui.add_dropdown("feed-forward", ("step", "instant"), initial_value=clik["feedforward"],
                                        hint="step: exact reference increment per period; instant: eq. 3 as written")
