@@ -8,6 +8,7 @@ white noise and encoder quantisation, so the fitted model is not handed its own 
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -471,6 +472,36 @@ def test_latency_sigma_and_combined_uncertainty_by_hand():
     result = combine(np.array([0.010, 0.020]), np.array([0.001, 0.002]), np.array([0.013, np.nan]),
                      np.array([0.0005, np.nan]))
     np.testing.assert_allclose(result.uncertainty, [2 * np.sqrt(1e-6 + 0.25e-6 + 9e-6), 2 * 0.002])
+
+
+def test_latency_sigma_of_every_joint_is_propagated_from_its_own_parameters():
+    """Two joints, x = (τ, f₁, ζ₁, f₂, ζ₂): each joint's σ comes from the gradient of its own latency
+    L_j = τ + 2ζ_j/(2πf_j), taken here by central finite differences of L_j (not the closed form), through the
+    diagonal covariance s²/‖J_i‖² of orthogonal Jacobian columns; the (+r, −r, …) residual has no inflation.
+    A gradient written to another joint's or τ's slot gives joint 2 a different σ."""
+    from pipeline.rig.fit_quality import statistical_latency_sigma
+
+    samples, joints = 300, 2
+    rows = joints * samples
+    scales = np.array([50.0, 3.0, 0.5, 1.5, 0.8])  # τ well determined: the joints' own terms dominate
+    jacobian = np.zeros((rows, scales.size))
+    for i, scale in enumerate(scales):
+        jacobian[i::scales.size, i] = scale
+    residual = 0.01 * np.where(np.arange(rows) % 2 == 0, 1.0, -1.0)
+    x = np.array([0.004, 12.0, 0.6, 3.0, 0.9])
+    s2 = float(residual @ residual) / (rows - x.size)
+    variance = s2 / np.sum(jacobian**2, axis=0)
+
+    def latency(params: np.ndarray, j: int) -> float:
+        return params[0] + 2.0 * params[2 + 2 * j] / (2.0 * np.pi * params[1 + 2 * j])
+
+    expected = []
+    for j in range(joints):
+        gradient = np.array([(latency(x + h, j) - latency(x - h, j)) / (2e-6) for h in 1e-6 * np.eye(x.size)])
+        expected.append(math.sqrt(float(np.sum(gradient**2 * variance))))
+    sigma = statistical_latency_sigma(jacobian, residual, joints, samples, x)
+    np.testing.assert_allclose(sigma, expected, rtol=1e-6)
+    assert sigma[0] != pytest.approx(sigma[1], rel=0.1)  # the joints' parameters differ, so must their σ
 
 
 def test_verdict_basis_describes_the_model_and_the_measured_log():

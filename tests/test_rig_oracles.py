@@ -672,6 +672,23 @@ def test_a_timed_c4g_log_takes_the_measured_half_of_12_axes_in_the_comau_convent
         read_measured(write_lines(tmp_path, "seven.log", ["1 2 3 4 5 6 7"] * 3), smart.joint_names, "smart_six")
 
 
+def test_a_c4g_value_that_is_not_a_number_is_named_by_its_axis_and_file_line(tmp_path) -> None:
+    """The refusal names the C4G axis by its 1-based number in the row (axis_1 … axis_6, or axis_1 … axis_12 after
+    a t column) and the file line the bad value is on, counted here from the written lines."""
+    from pipeline.errors import InputError
+    from pipeline.rig.learning.readers import read_measured
+
+    smart = load_robot("smart_six")
+    for timed, width, bad in [(False, 6, 3), (False, 6, 6), (True, 12, 2), (True, 12, 12)]:
+        rows = [[0.002 * k] * timed + [1.0] * width for k in range(5)]
+        rows[3][bad - 1 + timed] = float("nan")
+        lines = ["# C4G Open"] + (["t " + " ".join(f"a{k}" for k in range(width))] if timed else [])
+        lines += [" ".join(f"{v:g}" for v in row) for row in rows]
+        line = 1 + lines.index(" ".join(f"{v:g}" for v in rows[3]))
+        with pytest.raises(InputError, match=rf"^--measured: c4g\.log line {line} field axis_{bad} is not a finite"):
+            read_measured(write_lines(tmp_path, "c4g.log", lines), smart.joint_names, "smart_six", "c4g")
+
+
 def test_measured_log_formats_and_empty_files_are_refused_in_one_line(tmp_path) -> None:
     from pipeline.errors import InputError
     from pipeline.rig.learning import readers
