@@ -319,6 +319,36 @@ def test_a_run_evaluated_in_small_blocks_equals_the_run_in_one_block(monkeypatch
     assert whole.info["sample_rate_hz"] == 200.0
 
 
+def test_runs_from_the_first_threaded_size_up_to_the_second_are_built_on_two_threads_with_the_same_values(
+        monkeypatch) -> None:
+    """THREADED_SAMPLES = (lo, hi): a run of lo ≤ n < hi samples is built on a pool of two threads, a shorter or a
+    longer one (the hour at 1 kHz: the threads' malloc arenas) on this thread; the values equal the one-thread run.
+    The bounds are shrunk here to (1 000, 3 000) so that 200-Hz runs of 4 s (801), 12 s (2 401) and 20 s (4 001)
+    fall below, inside and above them."""
+    import concurrent.futures
+
+    pools = []
+    real_pool = concurrent.futures.ThreadPoolExecutor
+
+    def spy(*args, **kwargs):
+        pools.append(kwargs.get("max_workers", args[0] if args else None))
+        return real_pool(*args, **kwargs)
+
+    monkeypatch.setattr(concurrent.futures, "ThreadPoolExecutor", spy)
+    one_thread = {}
+    for duration in (4.0, 12.0, 20.0):
+        monkeypatch.setattr(scenarios, "THREADED_SAMPLES", (0, 0))
+        one_thread[duration] = make_scenario("braking", sample_rate=200.0, duration=duration)
+    assert pools == []
+    monkeypatch.setattr(scenarios, "THREADED_SAMPLES", (1_000, 3_000))
+    for duration, expected in ((4.0, []), (12.0, [2]), (20.0, [])):
+        pools.clear()
+        run = make_scenario("braking", sample_rate=200.0, duration=duration)
+        assert (run.n, pools) == (int(200 * duration) + 1, expected), duration
+        for name in ("specific_force", "angular_rate", "attitude", "speed"):
+            np.testing.assert_array_equal(getattr(run, name), getattr(one_thread[duration], name), err_msg=name)
+
+
 def test_time_base_properties_of_a_run_that_does_not_start_at_zero() -> None:
     t = 5.0 + np.arange(11) * 0.125
     scenario = Scenario("late", t, np.zeros((11, 3)), np.zeros((11, 3)))
