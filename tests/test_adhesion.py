@@ -107,6 +107,21 @@ def test_ample_adhesion_wheel_speed_is_v_over_r_with_the_implied_creep() -> None
     assert np.all(truth.phase == 0) and not truth.adhesion_driven
 
 
+def test_ample_adhesion_distance_is_the_integral_of_its_speed_from_zero():
+    """A brake from 30 m/s at 1.2 m/s² to rest, then a standstill, sampled on a coarser output grid: the truth's
+    distance is ∫v dt from the first output sample, v0·t − a·t²/2 while braking and v0²/(2a) = 375 m at rest
+    (closed form; the trapezoid rule is exact on a piecewise-linear speed whose kink is a grid point)."""
+    v0, a = 30.0, 1.2
+    t = np.linspace(0.0, 40.0, 40_001)
+    speed = np.maximum(v0 - a * t, 0.0)
+    t_out = np.arange(0.0, 40.0 + 1e-9, 0.5)  # 25 s (the stop) is a grid point
+    truth = ad.truth_ample_adhesion(t, speed, t_out)
+    braking = t_out <= v0 / a
+    expected = np.where(braking, v0 * t_out - 0.5 * a * t_out**2, v0**2 / (2 * a))
+    np.testing.assert_allclose(truth.distance, expected, rtol=0, atol=1e-9)
+    assert truth.distance[-1] == pytest.approx(375.0) and truth.speed == pytest.approx(np.interp(t_out, t, speed))
+
+
 def test_dry_gentle_braking_does_not_slide() -> None:
     plan = ad.AdhesionPlan(phases=(("brake", 0.0, 0.0, 0.5),), default_level="dry", start_speed=30.0)
     sim = ad.simulate(plan, 30.0)
