@@ -3,6 +3,8 @@ bandwidth of a Butterworth low-pass, verdict wording."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -307,6 +309,42 @@ def test_segment_note_by_hand_and_a_joint_near_its_position_limit_fails():
     assert result.failures[0].startswith("joint 2 (joint_2) comes within 0.6° of its position limit")
     assert result.failures[0].endswith("(minimum 2.9°)")
     assert verdict("gyro", _perfect_channels(), _joints(margin=(0.05,) * 6), Thresholds(), MetricsParams()).passed
+
+
+def test_the_spectra_use_the_segment_the_judged_part_of_the_run_allows():
+    """30 s at 100 Hz: with 2 s trimmed at each end 26 s are judged, so a Welch segment holds at most
+    2·2600 // 8 = 650 samples (7 half-overlapping segments); without the trim 2·3000 // 8 = 750; at 120 s the
+    10-s segment (1000 samples) fits. The spectra's bins are then those of a real FFT of that many samples."""
+    rate = 100.0
+    for seconds, trim, nperseg in ((30, 2.0, 650), (30, 0.0, 750), (120, 2.0, 1000)):
+        reference = signal.sosfilt(signal.butter(2, 20.0, fs=rate, output="sos"),
+                                   np.random.default_rng(5).normal(size=(seconds * int(rate), 6)), axis=0)
+        _, spectra = signal_metrics(reference, 0.9 * reference, rate, MetricsParams(trim=trim))
+        np.testing.assert_allclose(spectra.frequency, np.fft.rfftfreq(nperseg, 1.0 / rate), rtol=0, atol=1e-12,
+                                   err_msg=f"{seconds} s, trim {trim} s")
+
+
+def test_the_vertical_message_states_the_tolerance_band_and_knobs_in_words():
+    """The fz warning of accel mode written out by hand from a hand-made VerticalReproduction: tolerance 0.25 is
+    "25 %", with a predicted band ("from 0.31 to 10 Hz") and without one ("nowhere below the band edge"), the
+    measured band and each halved knob's error at 1 Hz."""
+    from pipeline.evaluation.metrics import VerticalReproduction, vertical_message
+
+    fz = dataclasses.replace(_perfect_channels()["fz"], nrmse=0.62)
+    vertical = VerticalReproduction(error_at=((0.5, 0.8), (1.0, 0.3)), predicted_band_hz=(0.3125, 10.0),
+                                    measured_band_hz=(0.41, 6.5), tolerance=0.25, cutoff_hz=0.4, order=2,
+                                    drift_cutoff_hz=0.05,
+                                    error_1hz_halved=(("accel_washout.translation_z.cutoff_hz", 0.12),))
+    head = ("fz: NRMSE 62 % (not judged) — cause: phase lead and gain loss of the vertical high-pass (order 2, "
+            "0.4 Hz) and drift compensator (0.05 Hz): |1 − H| = 0.80 at 0.5 Hz, 0.30 at 1 Hz; vertical specific "
+            "force is reproduced ")
+    tail = ("; knob: accel_washout.translation_z.cutoff_hz (lower widens the band downwards and costs vertical "
+            "travel) (halving accel_washout.translation_z.cutoff_hz: 0.12 at 1 Hz; the drift cutoff is shared "
+            "with x and y)")
+    assert vertical_message(fz, vertical) == (head + "within 25 % from 0.31 to 10 Hz (measured on this run: "
+                                              "0.41–6.5 Hz)" + tail)
+    nowhere = dataclasses.replace(vertical, predicted_band_hz=None, measured_band_hz=None)
+    assert vertical_message(fz, nowhere) == head + "nowhere below the band edge within 25 %" + tail
 
 
 def test_a_trim_longer_than_half_the_run_is_shortened_to_leave_the_middle_half():
