@@ -258,3 +258,22 @@ def test_fast_clik_reports_progress_in_blocks_and_is_the_default_backend():
     silent = run_clik_fast(robot, reference, ClikParams())
     np.testing.assert_array_equal(result.q, silent.q)  # blocks do not change the result
     assert not result.q.flags.writeable
+
+
+def test_fast_clik_progress_blocks_are_a_hundredth_of_the_run_but_at_least_the_minimum(monkeypatch):
+    """Progress comes once per block of max(MIN_BLOCK_STEPS, ⌈steps/100⌉) steps (about 100 calls on a long run),
+    each the fraction done (the last block reports its start), then 1.0. The minimum is lowered to 16 here so that
+    6 s at 500 Hz (3 000 steps) takes blocks of ⌈3000/100⌉ = 30 steps, not 16; 12 s (6 000) takes 60."""
+    from pipeline.kinematics.compiled import clik as compiled_clik
+
+    robot = load_robot("smart_six")
+    monkeypatch.setattr(compiled_clik, "MIN_BLOCK_STEPS", 16)
+    for seconds, block in ((6.0, 30), (12.0, 60)):
+        reference = _oscillating_reference(robot, "accel", seconds=seconds, amplitude=0.01, frequency=0.5)
+        steps = reference.t.size
+        fractions: list[float] = []
+        run_clik_fast(robot, reference, ClikParams(), progress=fractions.append)
+        stops = list(range(block, steps + 1, block))
+        expected = [stop / steps for stop in stops[:-1]] + [(steps - block) / steps, 1.0]
+        assert (steps, len(fractions)) == (int(seconds * 500), 101)
+        assert fractions == pytest.approx(expected, abs=1e-15)
