@@ -82,6 +82,20 @@ def cache_files(root: Path, relative: str) -> list[Path]:
     return [p for p in folder.iterdir() if p.name.startswith(f"{source.stem}.") and p.suffix in (".nbi", ".nbc")]
 
 
+MEMORY_CAP_BYTES = 8 * 1024**3
+"""Address space a mutant's pytest may take (``RLIMIT_AS``): a mutant that turns a loop endless while it appends
+(sample P: scenario/runs.py ``s < total`` → ``!=``) grew 0.5 GB/min to 7.7 GB before it was stopped by hand, on a
+24 GiB machine other jobs share. At the cap it fails with MemoryError, i.e. is killed, as a timeout would count it.
+An unmutated list's pytest takes ~0.7 GB of address space."""
+
+
+def cap_memory() -> None:
+    """In the test process before it starts (``preexec_fn``): :data:`MEMORY_CAP_BYTES` of address space."""
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP_BYTES, MEMORY_CAP_BYTES))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pristine", type=Path, required=True, help="JSON of source hashes before the round")
@@ -101,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
                 shutil.move(str(path), target)
                 moved.append((path, target))
         command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *args.tests]
-        return subprocess.run(command, check=False).returncode
+        return subprocess.run(command, check=False, preexec_fn=cap_memory).returncode
     finally:
         for relative in stale:  # what the mutant compiled, then the unmutated caches back
             for path in cache_files(root, relative):
