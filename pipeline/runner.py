@@ -15,13 +15,18 @@ from typing import Any
 import numpy as np
 
 from pipeline.evaluation.metrics import (
+    CHANNELS,
+    COMPARE_THREADS,
+    MODE_CHANNELS,
     JointMetrics,
     LimitSources,
     MetricsResult,
+    PreparedReference,
     Spectra,
     VerticalReproduction,
     compare_signals,
     joint_metrics_of,
+    prepare_reference,
     segment_note,
     verdict,
 )
@@ -35,7 +40,7 @@ from pipeline.kinematics.room import room_to_move, with_neutral_pose
 from pipeline.kinematics.types import ImuResult
 from pipeline.memory import release_free_memory
 from pipeline.rig.defaults import resolve_model
-from pipeline.rig.evaluation import RigResult, evaluate_rig
+from pipeline.rig.evaluation import LatencyReference, RigResult, evaluate_rig, prepare_latency, rig_latencies
 from pipeline.rig.prediction import RigPrediction, predict_rig
 from pipeline.scenario.runs import Scenario, make_scenario
 from pipeline.washout.modes import MotionReference, accel_washout, gyro_washout
@@ -275,15 +280,124 @@ def _compact_imu(robot: Robot, t: np.ndarray, q: np.ndarray, period: float,
     position = np.empty((kept, 3), dtype=np.float32)
     rotation = np.empty((kept, 3, 3), dtype=np.float32)
     for block, velocity, acceleration in derivative_blocks(q, period, IMU_BLOCK):
-        imu = virtual_imu(robot, t[block], q[block], period, velocity, acceleration)
-        readings[block, :3] = imu.specific_force
-        readings[block, 3:] = imu.angular_rate
-        if keep_pose:
-            position[block] = imu.sensor_position
-            rotation[block] = imu.sensor_rotation
+        _imu_block(robot, t, q, period, block, velocity, acceleration, readings, position, rotation, keep_pose)
+    return _compact_result(t, readings, position, rotation)
+
+
+def _imu_block(robot: Robot, t: np.ndarray, q: np.ndarray, period: float, block: slice, velocity: np.ndarray,
+               acceleration: np.ndarray, readings: np.ndarray, position: np.ndarray, rotation: np.ndarray,
+               keep_pose: bool) -> None:
+    """One block of :func:`_compact_imu` into its arrays."""
+    imu = virtual_imu(robot, t[block], q[block], period, velocity, acceleration)
+    readings[block, :3] = imu.specific_force
+    readings[block, 3:] = imu.angular_rate
+    if keep_pose:
+        position[block] = imu.sensor_position
+        rotation[block] = imu.sensor_rotation
+
+
+def _compact_result(t: np.ndarray, readings: np.ndarray, position: np.ndarray, rotation: np.ndarray
+                    ) -> tuple[ImuResult, np.ndarray]:
     for array in (readings, position, rotation):
         array.flags.writeable = False
     return ImuResult(t, readings[:, :3], readings[:, 3:], position, rotation), readings
+
+
+FOLLOW_BLOCK = 4_096
+"""Samples the ideal IMU behind the CLIK waits for at least before it computes a block (:class:`_ImuFollower`;
+the CLIK reports a block of at least this many steps at a time)."""
+
+
+class _ImuFollower:
+    """The ideal IMU stage (:func:`_compact_imu` and the joint metrics) computed behind the CLIK on a thread of its
+    own: each block of samples as soon as the CLIK has passed it by two steps (q̇, q̈ are central differences: the
+    values of :func:`~pipeline.kinematics.imu.derivative_blocks`, which are those of one pass over the whole run),
+    the last block and the joint metrics once the CLIK is done (:meth:`finish`). The compiled CLIK leaves the GIL,
+    so the IMU takes the core the CLIK leaves idle instead of sharing two with the rig stage after it."""
+
+    def __init__(self, robot: Robot, t: np.ndarray, period: float, keep_pose: bool,
+                 joints_of: Callable[[ClikResult], JointMetrics]) -> None:
+        import threading
+
+        self._steps = t.shape[0]
+        self._args = (robot, t, period, keep_pose, joints_of)
+        self._condition = threading.Condition()
+        self._q: np.ndarray | None = None
+        self._available = 0  # rows of _q the CLIK has finished
+        self._clik: ClikResult | None = None
+        self._abandoned = False
+        self._outcome: tuple[bool, Any] | None = None
+        self._thread = threading.Thread(target=self._follow, name="ideal-imu", daemon=True)
+        self._thread.start()
+
+    def advance(self, q: np.ndarray, done: int) -> None:
+        """The CLIK's ``on_block``: the first ``done`` rows of ``q`` are final."""
+        with self._condition:
+            self._q, self._available = q, done
+            self._condition.notify()
+
+    def finish(self, clik: ClikResult) -> None:
+        """The CLIK is done: the rest of the run and the joint metrics."""
+        with self._condition:
+            self._q, self._available, self._clik = clik.q, self._steps, clik
+            self._condition.notify()
+
+    def abandon(self) -> None:
+        """The CLIK failed or was cancelled: stop at the next block."""
+        with self._condition:
+            self._abandoned = True
+            self._condition.notify()
+
+    def result(self) -> tuple[ImuResult, np.ndarray, JointMetrics]:
+        """(the ideal IMU, its (M, 6) readings, the joint metrics), as the IMU stage's compute gives them."""
+        self._thread.join()
+        assert self._outcome is not None
+        done, value = self._outcome
+        if not done:
+            raise value
+        return value
+
+    def _wait(self, start: int) -> tuple[np.ndarray | None, int]:
+        """(q, the end of the next block from ``start`` whose derivatives are final), or (None, 0) if abandoned."""
+        with self._condition:
+            while True:
+                if self._abandoned:
+                    return None, 0
+                whole = self._available >= self._steps
+                stop = self._steps if whole else self._available - 2
+                if stop > start and (whole or stop - start >= FOLLOW_BLOCK):
+                    return self._q, min(stop, start + IMU_BLOCK)
+                self._condition.wait()
+
+    def _follow(self) -> None:
+        try:
+            robot, t, period, keep_pose, joints_of = self._args
+            steps = self._steps
+            readings = np.empty((steps, 6))
+            kept = steps if keep_pose else 0
+            position = np.empty((kept, 3), dtype=np.float32)
+            rotation = np.empty((kept, 3, 3), dtype=np.float32)
+            start = 0
+            while start < steps:
+                q, stop = self._wait(start)
+                if q is None:
+                    return
+                low, high = max(0, start - 2), min(steps, stop + 2)  # as derivative_blocks
+                velocity, acceleration = joint_derivatives(q[low:high], period)
+                inner = slice(start - low, stop - low)
+                _imu_block(robot, t, q, period, slice(start, stop), velocity[inner], acceleration[inner], readings,
+                           position, rotation, keep_pose)
+                start = stop
+            with self._condition:  # the CLIK's result (finish)
+                while self._clik is None and not self._abandoned:
+                    self._condition.wait()
+                clik = self._clik
+            if clik is None:  # abandoned
+                return
+            imu, readings = _compact_result(clik.t, readings, position, rotation)
+            self._outcome = (True, (imu, readings, joints_of(clik)))
+        except BaseException as error:  # noqa: BLE001 - handed to the caller by result()
+            self._outcome = (False, error)
 
 
 def fit_neutral_to_run(params: ParameterSet) -> tuple[ParameterSet, Any]:
@@ -303,6 +417,56 @@ def fit_neutral_to_run(params: ParameterSet) -> tuple[ParameterSet, Any]:
     fit = fit_neutral_pose(robot, motion, params.thresholds)
     robot_params = dataclasses.replace(params.robot, neutral_q=tuple(round(v, 9) for v in fit.neutral_q))
     return dataclasses.replace(params, robot=robot_params), fit
+
+
+def _prepare_reference(scenario: Scenario, params: ParameterSet, readings: np.ndarray
+                       ) -> tuple[np.ndarray, PreparedReference, dict[str, LatencyReference]]:
+    """(the metrics' reference on the controller grid, its :func:`~pipeline.evaluation.metrics.prepare_reference`,
+    its :func:`~pipeline.rig.evaluation.prepare_latency`) for a run on ``scenario`` (already on the grid)."""
+    reference = reference_on_grid(scenario, scenario.t, params.metrics.band_hz, readings)
+    rate = 1.0 / params.clik.period
+    return (reference, prepare_reference(reference, rate, params.metrics),
+            prepare_latency(reference, rate, params.metrics, params.mode))
+
+
+def _merged_latencies(parts: list[tuple[dict[str, Any], dict[str, Any], dict[str, Any]]]
+                      ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The per-channel :func:`~pipeline.rig.evaluation.rig_latencies` of several calls (each measured some of
+    the channels, None elsewhere) as one."""
+    merged: tuple[dict[str, Any], dict[str, Any], dict[str, Any]] = (
+        dict.fromkeys(CHANNELS), dict.fromkeys(CHANNELS), dict.fromkeys(CHANNELS))
+    for part in parts:
+        for whole, measured in zip(merged, part, strict=True):
+            whole.update({name: value for name, value in measured.items() if value is not None})
+    return merged
+
+
+class _Beside:
+    """One computation on a daemon thread of its own, started at once; :meth:`result` waits for it and returns
+    what it returned (or raises what it raised). A run that never asks (cancelled, failed) does not wait for it:
+    it finishes on its own and is dropped."""
+
+    def __init__(self, compute: Callable[[], Any]) -> None:
+        import threading
+
+        self._outcome: tuple[bool, Any] | None = None
+
+        def work() -> None:
+            try:
+                self._outcome = (True, compute())
+            except BaseException as error:  # noqa: BLE001 - handed to the caller by result()
+                self._outcome = (False, error)
+
+        self._thread = threading.Thread(target=work, name="metrics-reference", daemon=True)
+        self._thread.start()
+
+    def result(self) -> Any:
+        self._thread.join()
+        assert self._outcome is not None
+        done, value = self._outcome
+        if not done:
+            raise value
+        return value
 
 
 class StagedPipeline:
@@ -378,6 +542,25 @@ class StagedPipeline:
                 self._cache[name] = (key, value)
         return beside_value, main_value
 
+    def _prepared_reference(self, key: Any, preparing: _Beside | None, reference: np.ndarray
+                            ) -> tuple[PreparedReference | None, dict[str, LatencyReference] | None]:
+        """The metrics' prepared reference side for ``reference`` (:func:`_prepare_reference`): computed beside
+        the CLIK (``preparing``), else kept from an earlier run with the same ``key``; (None, None) for a long
+        run, or when it was prepared from another array than ``reference`` (the scenario was not on the controller
+        grid): the metrics then filter the reference channel by channel, as they always did."""
+        if preparing is not None:
+            value = preparing.result()
+            if self.retain:
+                self._cache["reference"] = (key, value)
+        elif self._cached("reference", key):
+            value = self._cache["reference"][1]
+        else:
+            return None, None
+        grid_reference, prepared, latency_reference = value
+        if grid_reference is not reference:
+            return None, None
+        return prepared, latency_reference
+
     def run(
         self,
         params: ParameterSet,
@@ -416,6 +599,14 @@ class StagedPipeline:
         del resample_key  # with retain=False nothing holds the input-rate scenario any more
         check_against_sample_rate(params, scenario.sample_rate)
         check_run_length(params, scenario.duration, scenario.name)
+        rate = 1.0 / params.clik.period
+        # the metrics' reference side (filtering, Welch and latency spectra) depends on the scenario only: on a
+        # worker thread from here, beside the washout and the CLIK (which leave the GIL; one core idles there
+        # otherwise), and kept between requests that leave the scenario alone (a long run computes it channel by
+        # channel in the metrics instead: its prepared arrays would not fit the hour's memory budget)
+        reference_key = (scenario, params.clik.period, params.metrics, params.mode)
+        preparing = None if self._release_memory or self._cached("reference", reference_key) \
+            else _Beside(lambda grid=scenario, readings=scenario_readings: _prepare_reference(grid, params, readings))
 
         washout_params = params.accel_washout if params.mode == "accel" else params.gyro_washout
         motion: MotionReference = self._stage(
@@ -444,28 +635,11 @@ class StagedPipeline:
             on_room(room)
 
         strict = params.robot.strict_limits  # the limit policy: estimates clipped only when strict (issue 24)
-        def compute_clik() -> ClikResult:
-            nonlocal motion
-            task = motion_task(motion, robot, params.clik)
-            if not self.keep_display:  # the task reference holds what the CLIK tracks: the motion's arrays can go
-                motion = _display_motion(motion, keep=False)
-                if self._release_memory:
-                    release_free_memory()
-            return run_clik(robot, task, params.clik, progress=report("clik"),
-                            acceleration_limits=limit_policy(robot, strict).clik_acceleration_limits(robot.a_max))
-
-        clik: ClikResult = self._stage("clik", (motion, robot, params.clik, strict), compute_clik, timings)
-        if not self.retain:  # a one-shot run: from here on the washout motion is for display only
-            motion = _display_motion(motion, self.keep_display)
-        rate = 1.0 / params.clik.period
         trim_steps = int(round(params.metrics.trim * rate))
 
-        def compute_imu() -> tuple[ImuResult, np.ndarray, JointMetrics]:
-            # the joint derivatives are computed block by block for the IMU and joint by joint for the ideal joint
-            # limits: no full-length (M, 6) q̇, q̈ (2 × 86 MB on an hour-long run; Result.joint_velocity and
-            # joint_acceleration recompute them on access)
-            imu, readings = _compact_imu(robot, clik.t, clik.q, params.clik.period, self.keep_display)
-            joints = joint_metrics_of(
+        def joints_of(clik: ClikResult) -> JointMetrics:
+            """The ideal run's joint metrics (q̇, q̈ joint by joint: no full-length (M, 6) arrays)."""
+            return joint_metrics_of(
                 clik.t,
                 clik.q,
                 params.clik.period,
@@ -479,7 +653,45 @@ class StagedPipeline:
                 clik.orientation_error,
                 trim_steps,
             )
-            return imu, readings, joints
+
+        following: _ImuFollower | None = None  # the ideal IMU behind the CLIK (a short run's)
+
+        def compute_clik() -> ClikResult:
+            nonlocal motion, following
+            task = motion_task(motion, robot, params.clik)
+            if not self.keep_display:  # the task reference holds what the CLIK tracks: the motion's arrays can go
+                motion = _display_motion(motion, keep=False)
+                if self._release_memory:
+                    release_free_memory()
+            # a short run's ideal IMU follows the CLIK block by block on the core the CLIK leaves idle (an hour-long
+            # run keeps its one stage at a time: the memory budget)
+            follower = None if self._release_memory else _ImuFollower(
+                robot, task.t, params.clik.period, self.keep_display, joints_of)
+            try:
+                clik = run_clik(robot, task, params.clik, progress=report("clik"),
+                                acceleration_limits=limit_policy(robot, strict).clik_acceleration_limits(robot.a_max),
+                                on_block=None if follower is None else follower.advance)
+            except BaseException:
+                if follower is not None:
+                    follower.abandon()
+                raise
+            if follower is not None:
+                follower.finish(clik)
+            following = follower
+            return clik
+
+        clik: ClikResult = self._stage("clik", (motion, robot, params.clik, strict), compute_clik, timings)
+        if not self.retain:  # a one-shot run: from here on the washout motion is for display only
+            motion = _display_motion(motion, self.keep_display)
+
+        def compute_imu() -> tuple[ImuResult, np.ndarray, JointMetrics]:
+            if following is not None:  # computed behind the CLIK, block by block
+                return following.result()
+            # the joint derivatives are computed block by block for the IMU and joint by joint for the ideal joint
+            # limits: no full-length (M, 6) q̇, q̈ (2 × 86 MB on an hour-long run; Result.joint_velocity and
+            # joint_acceleration recompute them on access)
+            imu, readings = _compact_imu(robot, clik.t, clik.q, params.clik.period, self.keep_display)
+            return imu, readings, joints_of(clik)
 
         def compute_rig(ideal_imu: ImuResult | None) -> RigPrediction:
             return predict_rig(robot, clik.t, clik.q, params.clik.period, params.rig, ideal_imu,
@@ -502,10 +714,22 @@ class StagedPipeline:
 
         def compute_metrics() -> tuple[np.ndarray, MetricsResult, RigResult]:
             reference = reference_on_grid(scenario, clik.t, params.metrics.band_hz, scenario_readings)
-            # the ideal and the on-rig comparison share the reference's filtering (one pass per channel)
+            prepared, latency_reference = self._prepared_reference(reference_key, preparing, reference)
+            # the ideal and the on-rig comparison share the reference's filtering (one pass per channel); the
+            # on-rig latency of each judged channel is measured beside them, on the same threads
             on_rig = () if rig_prediction.model is None else (rig_prediction.reproduced,)
-            (channels, spectra), *rig_comparison = compare_signals(reference, (reproduced, *on_rig), rate,
-                                                                   params.metrics)
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=COMPARE_THREADS) as pool:
+                measuring = [pool.submit(
+                    rig_latencies, rig_prediction, reference, reproduced, mode=params.mode,
+                    metrics_params=params.metrics, latency_reference=latency_reference,
+                    reference_bands=None if prepared is None else {
+                        name: prepared.channels[i].band for i, name in enumerate(CHANNELS)},
+                    names=(name,)) for name in MODE_CHANNELS[params.mode]]
+                (channels, spectra), *rig_comparison = compare_signals(reference, (reproduced, *on_rig), rate,
+                                                                       params.metrics, prepared, pool)
+                latencies = _merged_latencies([job.result() for job in measuring])
             failures = []
             if clik.diverged_at is not None:
                 failures.append(
@@ -543,6 +767,7 @@ class StagedPipeline:
                 limit_sources=limit_sources,
                 vertical_of=vertical_of,
                 rig_comparison=rig_comparison[0] if rig_comparison else None,
+                latencies=latencies,
             )
             return reference, ideal, rig
 

@@ -262,33 +262,82 @@ def welch_spectra(
 
     Same conventions as ``scipy.signal.welch``/``csd`` with ``detrend="constant"`` (checked in the tests).
     """
+    frequency, p_xx, ((p_yy, p_xy),) = welch_many(reference, (reproduced,), sample_rate, nperseg, block)
+    return frequency, p_xx, p_yy, p_xy
+
+
+@dataclass(frozen=True, eq=False)
+class WelchReference:
+    """The reference's half of :func:`welch_many`, computed once: the windowed FFT of each block of segments and
+    the accumulated P_xx (what a short run's metrics keep between the ideal and the on-rig comparison, and between
+    two requests of the workbench that leave the reference unchanged; an hour-long run recomputes it block by
+    block instead: 29 MB per channel)."""
+
+    nperseg: int
+    block: int
+    spectra: tuple[np.ndarray, ...]  # per block of segments, (segments, nperseg // 2 + 1) complex
+    p_xx: np.ndarray  # accumulated, before the one-sided scaling
+
+
+def _welch_layout(samples: int, sample_rate: float, nperseg: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """(segment starts, Hann window, PSD scale) of :func:`welch_many`."""
     step = nperseg - nperseg // 2  # overlap of nperseg // 2 samples, as scipy
-    starts = np.arange(0, reference.shape[0] - nperseg + 1, step)
+    starts = np.arange(0, samples - nperseg + 1, step)
     window = signal.get_window("hann", nperseg)
-    scale = 1.0 / (sample_rate * float(np.sum(window**2)))
-    bins = nperseg // 2 + 1
-    p_xx = np.zeros(bins)
-    p_yy = np.zeros(bins)
-    p_xy = np.zeros(bins, dtype=complex)
+    return starts, window, 1.0 / (sample_rate * float(np.sum(window**2)))
+
+
+def _segment_spectrum(values: np.ndarray, index: np.ndarray, window: np.ndarray) -> np.ndarray:
+    """The windowed FFT of the segments ``values[index]`` (rows), each segment's mean removed."""
+    segments = values[index]
+    segments -= segments.mean(axis=1, keepdims=True)
+    return np.fft.rfft(segments * window, axis=1)
+
+
+def welch_reference(reference: np.ndarray, sample_rate: float, nperseg: int, block: int = 256) -> WelchReference:
+    """The reference's segment spectra and P_xx of :func:`welch_many`, for ``prepared=``."""
+    starts, window, _ = _welch_layout(reference.shape[0], sample_rate, nperseg)
     offsets = np.arange(nperseg)
+    p_xx = np.zeros(nperseg // 2 + 1)
+    spectra = []
     for first in range(0, starts.size, block):
-        index = starts[first : first + block, None] + offsets[None, :]
-        segments_x = reference[index]
-        segments_y = reproduced[index]
-        segments_x -= segments_x.mean(axis=1, keepdims=True)
-        segments_y -= segments_y.mean(axis=1, keepdims=True)
-        spectrum_x = np.fft.rfft(segments_x * window, axis=1)
-        spectrum_y = np.fft.rfft(segments_y * window, axis=1)
+        spectrum_x = _segment_spectrum(reference, starts[first : first + block, None] + offsets[None, :], window)
         p_xx += np.sum(np.abs(spectrum_x) ** 2, axis=0)
-        p_yy += np.sum(np.abs(spectrum_y) ** 2, axis=0)
-        p_xy += np.sum(np.conj(spectrum_x) * spectrum_y, axis=0)
+        spectra.append(spectrum_x)
+    return WelchReference(nperseg, block, tuple(spectra), p_xx)
+
+
+def welch_many(
+    reference: np.ndarray, reproduced: Sequence[np.ndarray], sample_rate: float, nperseg: int, block: int = 256,
+    prepared: WelchReference | None = None,
+) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """:func:`welch_spectra` of one reference against several reproductions: (frequency, P_xx, [(P_yy, P_xy) of
+    each reproduction]). The reference's segments are transformed once per block for all of them (or taken from
+    ``prepared``, :func:`welch_reference` of the same reference); every sum is the one a single pair makes, in the
+    same order, so the estimates are bit-identical to separate calls."""
+    starts, window, scale = _welch_layout(reference.shape[0], sample_rate, nperseg)
+    bins = nperseg // 2 + 1
+    p_xx = np.zeros(bins) if prepared is None else prepared.p_xx
+    crossed = [(np.zeros(bins), np.zeros(bins, dtype=complex)) for _ in reproduced]
+    offsets = np.arange(nperseg)
+    for number, first in enumerate(range(0, starts.size, block)):
+        index = starts[first : first + block, None] + offsets[None, :]
+        if prepared is None:
+            spectrum_x = _segment_spectrum(reference, index, window)
+            p_xx += np.sum(np.abs(spectrum_x) ** 2, axis=0)
+        else:
+            spectrum_x = prepared.spectra[number]
+        for values, (p_yy, p_xy) in zip(reproduced, crossed, strict=True):
+            spectrum_y = _segment_spectrum(values, index, window)
+            p_yy += np.sum(np.abs(spectrum_y) ** 2, axis=0)
+            p_xy += np.sum(np.conj(spectrum_x) * spectrum_y, axis=0)
     one_sided = np.full(bins, 2.0)
     one_sided[0] = 1.0
     if nperseg % 2 == 0:
         one_sided[-1] = 1.0
     factor = one_sided * scale / max(1, starts.size)
     frequency = np.fft.rfftfreq(nperseg, 1.0 / sample_rate)
-    return frequency, p_xx * factor, p_yy * factor, p_xy * factor
+    return frequency, p_xx * factor, [(p_yy * factor, p_xy * factor) for p_yy, p_xy in crossed]
 
 
 MIN_WELCH_SEGMENTS = 7
@@ -328,38 +377,96 @@ COMPARE_THREADS = 2
 """Threads :func:`compare_signals` spreads the channels over (the two cores of the lab PC)."""
 
 
+@dataclass(frozen=True, eq=False)
+class ReferenceChannel:
+    """One channel of the reference as :func:`compare_signals` filters it (:func:`prepare_reference`)."""
+
+    band: np.ndarray  # band-limited (zero-phase low-pass at band_hz), the whole run
+    band_high: np.ndarray  # also high-passed at band_low_hz, trimmed
+    rms: float  # std of band, trimmed
+    rms_band: float  # std of band_high
+    welch: WelchReference | None  # its Welch half (None: recomputed block by block with the reproductions)
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedReference:
+    """The reference's side of :func:`compare_signals`, computed once (it depends on the reference, the rate and
+    the metrics parameters only): the runner computes it beside the CLIK and the workbench keeps it while a change
+    leaves the scenario as it is (a cutoff, a gain, the rig)."""
+
+    samples: int
+    sample_rate: float
+    params: MetricsParams
+    channels: tuple[ReferenceChannel, ...]
+
+    def fits(self, reference: np.ndarray, sample_rate: float, params: MetricsParams) -> bool:
+        """Was it prepared for a reference of this length, at this rate, with these parameters?"""
+        return (self.samples == reference.shape[0] and self.sample_rate == sample_rate
+                and self.params == params)
+
+
+def _comparison_layout(samples: int, sample_rate: float, params: MetricsParams) -> tuple[slice, int]:
+    """(the judged samples, the Welch segment length) of a run of ``samples``."""
+    keep = _trim_slice(samples, sample_rate, params.trim)
+    return keep, welch_segment_samples(keep.stop - keep.start, sample_rate, params.segment)
+
+
+def _reference_channel(reference: np.ndarray, i: int, sample_rate: float, params: MetricsParams,
+                       with_welch: bool) -> ReferenceChannel:
+    keep, nperseg = _comparison_layout(reference.shape[0], sample_rate, params)
+    band = band_limited(reference[:, i], params, sample_rate)
+    band_high = _highpass(band, params.band_low_hz, sample_rate)[keep]  # filtered once, used twice
+    welch = welch_reference(np.asarray(reference[keep, i], dtype=float), sample_rate, nperseg) if with_welch \
+        else None
+    for array in (band, band_high):
+        array.flags.writeable = False
+    return ReferenceChannel(band, band_high, float(np.std(band[keep])), float(np.std(band_high)), welch)
+
+
+def prepare_reference(reference: np.ndarray, sample_rate: float, params: MetricsParams) -> PreparedReference:
+    """The reference's filtering and Welch spectra of :func:`compare_signals` for ``prepared=``: the same
+    operations on the same values, so the metrics are bit-identical. It holds about three run-length arrays per
+    channel: for runs that fit in memory several times over (the runner prepares it for short runs only)."""
+    return PreparedReference(reference.shape[0], sample_rate, params, tuple(
+        _reference_channel(reference, i, sample_rate, params, True) for i in range(len(CHANNELS))))
+
+
 def compare_signals(
-    reference: np.ndarray, reproduced: Sequence[np.ndarray], sample_rate: float, params: MetricsParams
+    reference: np.ndarray, reproduced: Sequence[np.ndarray], sample_rate: float, params: MetricsParams,
+    prepared: PreparedReference | None = None, pool: Any = None,
 ) -> list[tuple[dict[str, ChannelMetrics], Spectra]]:
     """:func:`signal_metrics` of several reproductions of one reference (the ideal and the on-rig IMU): the
-    reference is filtered once per channel and shared (the same operations on the same values as one call per
-    reproduction, so the metrics are bit-identical), still one channel at a time."""
-    keep = _trim_slice(reference.shape[0], sample_rate, params.trim)
-    nperseg = welch_segment_samples(keep.stop - keep.start, sample_rate, params.segment)
+    reference is filtered and transformed once per channel and shared (the same operations on the same values as
+    one call per reproduction, so the metrics are bit-identical), still one channel at a time. ``prepared``: that
+    reference side computed beforehand (:func:`prepare_reference` of this reference, rate and parameters).
+    ``pool``: an executor to run the channels on (else COMPARE_THREADS threads of its own)."""
+    if prepared is not None and not prepared.fits(reference, sample_rate, params):
+        raise ValueError("compare_signals: the prepared reference is not this reference's (length, rate or "
+                         "metrics parameters differ); prepare it again")
+    keep, nperseg = _comparison_layout(reference.shape[0], sample_rate, params)
     tiny = np.finfo(float).tiny
 
     def channel(i: int) -> list[tuple[ChannelMetrics, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         """Channel ``i`` of every reproduction: (metrics, gain, phase, coherence, frequency)."""
         name = CHANNELS[i]
-        ref_band = band_limited(reference[:, i], params, sample_rate)
-        ref_band_high = _highpass(ref_band, params.band_low_hz, sample_rate)[keep]  # filtered once, used twice
-        reference_rms_band = float(np.std(ref_band_high))
-        ref_band = ref_band[keep]
-        reference_rms = float(np.std(ref_band))
+        ref = prepared.channels[i] if prepared is not None else _reference_channel(
+            reference, i, sample_rate, params, False)
+        ref_band = ref.band[keep]
         ref_raw = np.asarray(reference[keep, i], dtype=float)
+        frequency, p_xx, crossed = welch_many(
+            ref_raw, [np.asarray(values[keep, i], dtype=float) for values in reproduced], sample_rate, nperseg,
+            prepared=ref.welch,
+        )
         found = []
-        for values in reproduced:
+        for values, (p_yy, p_xy) in zip(reproduced, crossed, strict=True):
             rep_band = band_limited(values[:, i], params, sample_rate)
-            _, nrmse_band = _nrmse(ref_band_high, _highpass(rep_band, params.band_low_hz, sample_rate)[keep])
+            _, nrmse_band = _nrmse(ref.band_high, _highpass(rep_band, params.band_low_hz, sample_rate)[keep])
             rep_band = rep_band[keep]
             rms_error, nrmse = _nrmse(ref_band, rep_band)
             varies = nrmse is not None and float(np.std(rep_band)) > 0
             correlation = float(np.corrcoef(ref_band, rep_band)[0, 1]) if varies else None
             del rep_band
 
-            frequency, p_xx, p_yy, p_xy = welch_spectra(
-                ref_raw, np.asarray(values[keep, i], dtype=float), sample_rate, nperseg,
-            )
             transfer = p_xy / np.maximum(p_xx, tiny)
             coherence = np.abs(p_xy) ** 2 / np.maximum(p_xx * p_yy, tiny)
             band = (frequency >= params.band_low_hz) & (frequency <= params.band_hz)
@@ -377,8 +484,8 @@ def compare_signals(
                 mean_coherence=float(np.mean(coh)),
                 min_coherence=float(np.min(coh)),
                 bandwidth_hz=reproduced_bandwidth(frequency, np.abs(transfer), coherence, params),
-                reference_rms=reference_rms,
-                reference_rms_band=reference_rms_band,
+                reference_rms=ref.rms,
+                reference_rms_band=ref.rms_band,
                 energetic_coherence=float(np.mean(coh[energetic])) if energetic.any() else None,
                 energetic_bins=int(np.count_nonzero(energetic)),
                 band_bins=int(coh.size) if band.any() else 0,
@@ -388,10 +495,13 @@ def compare_signals(
 
     # the channels on COMPARE_THREADS threads (the zero-phase filters and the FFTs release the GIL); each channel's
     # operations are those of one serial pass, assembled in channel order
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(max_workers=COMPARE_THREADS) as pool:
+    if pool is not None:
         per_channel = list(pool.map(channel, range(len(CHANNELS))))
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=COMPARE_THREADS) as own:
+            per_channel = list(own.map(channel, range(len(CHANNELS))))
     outputs = [({}, [], [], []) for _ in reproduced]  # channels, gains, phases, coherences of each reproduction
     frequency = per_channel[-1][-1][4] if per_channel[-1] else np.zeros(1)  # the same bins for every channel
     for found in per_channel:

@@ -26,6 +26,7 @@ Orientation in the world frame A: the task angular velocity ω is the angular pa
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -48,6 +49,9 @@ from pipeline.kinematics.types import (
     freeze_arrays,
     null_space_ramp_factor,
 )
+
+BlockCallback = Callable[[np.ndarray, int], None]
+"""on_block(q, done) of :func:`run_clik`: the first ``done`` rows of the joint array ``q`` are final."""
 
 
 def task_reference(
@@ -92,13 +96,34 @@ def task_reference(
     angular_ff = interp(angular_velocity)
     if feedforward == "step" and steps > 1:
         velocity_ff[:-1] = np.diff(position, axis=0) / period
-        angular_ff[:-1] = rotation_increments(rot) / period
+        angular_ff[:-1] = _rotation_increments(rot) / period
     out = TaskReference(t, position, velocity_ff, rot, angular_ff, mode)
     freeze_arrays(out.t, out.position, out.velocity, out.rotation, out.angular_velocity)
     return out
 
 
-@numba.njit(cache=True)
+SPLIT_INCREMENTS = (20_000, 1_000_000)
+"""A task reference of at least the first and fewer than the second many steps has its rotation increments computed
+in two halves on two threads (each increment reads two neighbouring attitudes only: the same values)."""
+
+
+def _rotation_increments(rotation: np.ndarray) -> np.ndarray:
+    """:func:`rotation_increments`, in two halves on two threads for a run of :data:`SPLIT_INCREMENTS` steps (the
+    compiled loop leaves the GIL; it is on the path to the CLIK, with nothing beside it)."""
+    steps = rotation.shape[0]
+    if not SPLIT_INCREMENTS[0] <= steps < SPLIT_INCREMENTS[1]:
+        return rotation_increments(rotation)
+    from concurrent.futures import ThreadPoolExecutor
+
+    middle = steps // 2
+    rotation = np.ascontiguousarray(rotation)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        first = pool.submit(rotation_increments, rotation[: middle + 1])
+        second = rotation_increments(rotation[middle:])
+        return np.concatenate([first.result(), second])
+
+
+@numba.njit(cache=True, nogil=True)  # nogil: two halves at once (_rotation_increments)
 def rotation_increments(rotation: np.ndarray) -> np.ndarray:
     """World-frame rotation vectors log(R_{k+1} R_kᵀ) of consecutive attitudes, (M−1, 3).
 
@@ -236,16 +261,20 @@ def run_clik(
     q_start: np.ndarray | None = None,
     progress: ProgressCallback | None = None,
     acceleration_limits: np.ndarray | None = None,
+    on_block: BlockCallback | None = None,
 ) -> ClikResult:
     """Track ``reference`` with the sensor frame; dispatches to the compiled backend when asked.
 
     ``acceleration_limits`` (rad/s² per joint, +inf = not held; None = ``robot.a_max``): what the limit policy
-    lets the CLIK clip at (:meth:`pipeline.kinematics.limit_policy.LimitPolicy.clik_acceleration_limits`)."""
+    lets the CLIK clip at (:meth:`pipeline.kinematics.limit_policy.LimitPolicy.clik_acceleration_limits`).
+    ``on_block(q, done)``: the compiled backend calls it after each block of steps with its (steps, n) joint array,
+    of which the first ``done`` rows are final (a consumer may read them while the next block runs: the loop
+    leaves the GIL); the pinocchio backend never calls it."""
     if params.backend == "fast":
         from pipeline.kinematics.compiled.clik import run_clik_fast
 
         return run_clik_fast(robot, reference, params, q_start=q_start, progress=progress,
-                             acceleration_limits=acceleration_limits)
+                             acceleration_limits=acceleration_limits, on_block=on_block)
     return run_clik_reference(robot, reference, params, q_start=q_start, progress=progress,
                               acceleration_limits=acceleration_limits)
 

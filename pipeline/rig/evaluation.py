@@ -119,18 +119,96 @@ def _band_trimmed(values: np.ndarray, rate: float, params: MetricsParams) -> np.
     return _band_pass(np.asarray(values, dtype=float), params, rate)[keep]
 
 
-def _latency_of(x: np.ndarray, y: np.ndarray, rate: float, max_lag: float, scale: float) -> float | None:
-    """Cross-correlation latency of two prepared (band-passed, trimmed) signals; None when x does not vary."""
+def _latency_of(x: np.ndarray, y: np.ndarray, rate: float, max_lag: float, scale: float,
+                x_spectrum: np.ndarray | None = None) -> float | None:
+    """Cross-correlation latency of two prepared (band-passed, trimmed) signals; None when x does not vary.
+    ``x_spectrum``: :func:`_conjugate_spectrum` of ``x``, when the caller has it."""
     if float(np.std(x)) <= 1e-12 * max(1.0, scale) or float(np.std(y)) == 0.0:
         return None
     n = x.shape[0]
     size = fft.next_fast_len(2 * n, real=True)
-    correlation = fft.irfft(np.conj(fft.rfft(x, size)) * fft.rfft(y, size), size)  # c[k] = Σ x[i] y[i + k]
+    if x_spectrum is None:
+        x_spectrum = _conjugate_spectrum(x)
+    correlation = fft.irfft(x_spectrum * fft.rfft(y, size), size)  # c[k] = Σ x[i] y[i + k]
     lags = min(int(round(max_lag * rate)), n - 2)
     window = np.concatenate([correlation[-lags:], correlation[: lags + 1]])  # lags −L … +L
     best = int(np.argmax(window))
     offset = parabolic_peak_offset(window, best)
     return float((best - lags + offset) / rate)
+
+
+def _conjugate_spectrum(x: np.ndarray) -> np.ndarray:
+    """conj(rfft(x)) zero-padded to the cross-correlation's FFT length (:func:`_latency_of`)."""
+    return np.conj(fft.rfft(x, fft.next_fast_len(2 * x.shape[0], real=True)))
+
+
+@dataclass(frozen=True, eq=False)
+class LatencyReference:
+    """One judged channel of the reference as the latency search reads it (:func:`prepare_latency`)."""
+
+    band: np.ndarray  # band-passed [band_low_hz, band_hz], trimmed
+    spectrum: np.ndarray  # its _conjugate_spectrum
+    scale: float  # max |reference| of the channel
+
+
+def prepare_latency(reference: np.ndarray, rate: float, params: MetricsParams,
+                    mode: Literal["accel", "gyro"]) -> dict[str, LatencyReference]:
+    """The reference's side of the latency search of the judged channels of ``mode`` (:func:`rig_latencies`),
+    computed once: the same operations on the same values, so the latencies are bit-identical."""
+    prepared = {}
+    for name in MODE_CHANNELS[mode]:
+        i = CHANNELS.index(name)
+        band = _band_trimmed(reference[:, i], rate, params)
+        band.flags.writeable = False
+        prepared[name] = LatencyReference(band, _conjugate_spectrum(band), float(np.max(np.abs(reference[:, i]))))
+    return prepared
+
+
+Latencies = tuple[dict[str, float | None], dict[str, float | None], dict[str, float | None]]
+"""(on-rig latency, ideal latency, shape error after the shift) per channel, None where not measured."""
+
+
+def rig_latencies(
+    prediction: RigPrediction, reference: np.ndarray, ideal_reproduced: np.ndarray, *,
+    mode: Literal["accel", "gyro"], metrics_params: MetricsParams,
+    latency_reference: Mapping[str, LatencyReference] | None = None,
+    reference_bands: Mapping[str, np.ndarray] | None = None, names: tuple[str, ...] | None = None,
+) -> Latencies:
+    """Latency and shape error of the judged channels (the others would cost as much again on an hour-long run),
+    for :func:`evaluate_rig`. ``latency_reference`` (:func:`prepare_latency`) and ``reference_bands`` (each judged
+    channel's reference low-passed at band_hz, as :func:`pipeline.evaluation.metrics.band_limited` gives it): the
+    reference's side computed beforehand. ``names``: only these of the judged channels (the others stay None),
+    for a caller that measures the channels on several threads."""
+    period = float(prediction.t[1] - prediction.t[0])
+    rate = 1.0 / period
+    rig_reproduced = prediction.reproduced
+
+    def channel(name: str) -> tuple[float | None, float | None, float | None]:
+        i = CHANNELS.index(name)
+        ref = latency_reference[name] if latency_reference is not None else None
+        scale = ref.scale if ref is not None else float(np.max(np.abs(reference[:, i])))
+        ref_band = ref.band if ref is not None else _band_trimmed(reference[:, i], rate, metrics_params)
+        spectrum = ref.spectrum if ref is not None else None
+        delay = _latency_of(ref_band, _band_trimmed(rig_reproduced[:, i], rate, metrics_params), rate, MAX_LATENCY,
+                            scale, spectrum)
+        ideal_delay = delay if prediction.model is None else _latency_of(
+            ref_band, _band_trimmed(ideal_reproduced[:, i], rate, metrics_params), rate, MAX_LATENCY, scale,
+            spectrum)
+        del ref_band
+        shape = None if delay is None else shifted_nrmse(
+            reference[:, i], rig_reproduced[:, i], delay, rate, metrics_params,
+            None if reference_bands is None else reference_bands[name],
+        )
+        return delay, ideal_delay, shape
+
+    names = tuple(name for name in MODE_CHANNELS[mode] if names is None or name in names)
+    measured = [channel(name) for name in names]
+    latency: dict[str, float | None] = dict.fromkeys(CHANNELS)
+    ideal_latency: dict[str, float | None] = dict.fromkeys(CHANNELS)
+    shape: dict[str, float | None] = dict.fromkeys(CHANNELS)
+    for name, (delay, ideal_delay, shape_error) in zip(names, measured, strict=True):
+        latency[name], ideal_latency[name], shape[name] = delay, ideal_delay, shape_error
+    return latency, ideal_latency, shape
 
 
 def latency_found(value: float | None, max_lag: float = MAX_LATENCY) -> bool:
@@ -165,14 +243,17 @@ def estimate_latency(
 
 
 def shifted_nrmse(
-    reference: np.ndarray, measured: np.ndarray, delay: float, rate: float, params: MetricsParams
+    reference: np.ndarray, measured: np.ndarray, delay: float, rate: float, params: MetricsParams,
+    reference_band: np.ndarray | None = None,
 ) -> float | None:
     """NRMSE (as the verdict's: both low-passed at band_hz, trimmed, over std of the reference) of ``measured``
-    advanced by ``delay`` seconds (linear interpolation)."""
+    advanced by ``delay`` seconds (linear interpolation). ``reference_band``: the reference low-passed so, when
+    the caller has it."""
     from pipeline.evaluation.metrics import band_limited
 
     t = np.arange(reference.shape[0]) / rate
-    ref = band_limited(np.asarray(reference, dtype=float), params, rate)
+    ref = band_limited(np.asarray(reference, dtype=float), params, rate) if reference_band is None \
+        else reference_band
     shifted = np.interp(t + delay, t, band_limited(np.asarray(measured, dtype=float), params, rate))
     keep = _trim(reference.shape[0], rate, max(params.trim, abs(delay)))
     spread = float(np.std(ref[keep]))
@@ -220,6 +301,7 @@ def evaluate_rig(
     limit_sources: LimitSources | None = None,
     vertical_of: Callable[[Spectra], VerticalReproduction | None] | None = None,
     rig_comparison: tuple[dict[str, Any], Spectra] | None = None,
+    latencies: Latencies | None = None,
 ) -> RigResult:
     """Judge the run on the rig (no time shift) and measure latency and shape error, channel by channel.
 
@@ -228,6 +310,7 @@ def evaluate_rig(
     (``prediction.command_joints``; manipulability and CLIK tracking error are the ideal run's) and the torques
     on the predicted motion.  ``rig_comparison``: the on-rig :func:`signal_metrics`, when the caller computed it
     beside the ideal one (:func:`pipeline.evaluation.metrics.compare_signals`, the reference filtered once).
+    ``latencies``: :func:`rig_latencies` of this prediction, when the caller measured them (beside the comparison).
     """
     period = float(prediction.t[1] - prediction.t[0])
     rate = 1.0 / period
@@ -268,23 +351,8 @@ def evaluate_rig(
         )
         metrics = MetricsResult(mode, channels, spectra, joints, judged, vertical)
     # latency and shape error of the judged channels (the others would cost as much again on an hour-long run)
-    latency: dict[str, float | None] = dict.fromkeys(CHANNELS)
-    ideal_latency: dict[str, float | None] = dict.fromkeys(CHANNELS)
-    shape: dict[str, float | None] = dict.fromkeys(CHANNELS)
-    for name in MODE_CHANNELS[mode]:
-        i = CHANNELS.index(name)
-        scale = float(np.max(np.abs(reference[:, i])))
-        ref_band = _band_trimmed(reference[:, i], rate, metrics_params)
-        delay = _latency_of(ref_band, _band_trimmed(rig_reproduced[:, i], rate, metrics_params), rate, MAX_LATENCY,
-                            scale)
-        latency[name] = delay
-        ideal_latency[name] = delay if prediction.model is None else _latency_of(
-            ref_band, _band_trimmed(ideal_reproduced[:, i], rate, metrics_params), rate, MAX_LATENCY, scale
-        )
-        del ref_band
-        shape[name] = None if delay is None else shifted_nrmse(
-            reference[:, i], rig_reproduced[:, i], delay, rate, metrics_params
-        )
+    latency, ideal_latency, shape = latencies if latencies is not None else rig_latencies(
+        prediction, reference, ideal_reproduced, mode=mode, metrics_params=metrics_params)
     return RigResult(
         model_name=prediction.choice.name,
         model=prediction.model,

@@ -20,6 +20,7 @@ a smooth (raised-cosine) return to the start inside the padding, far from the ru
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -69,22 +70,29 @@ def compensator_response(
 
 
 def peak_gain(model: TrackingModel, period: float, cutoff_hz: float) -> float:
-    """Largest |C(f)| over all joints and frequencies up to Nyquist (how much the command can amplify)."""
-    frequency = np.linspace(0.0, 0.5 / period, 4001)
-    return float(
-        max(np.max(np.abs(compensator_response(model, j, frequency, period, cutoff_hz))) for j in range(model.joints))
-    )
+    """Largest |C(f)| over all joints and frequencies up to Nyquist (how much the command can amplify): the largest
+    of :func:`joint_peak_gains` (one evaluation serves the prediction and the verdict's warnings)."""
+    return float(max(gain for gain, _ in joint_peak_gains(model, period, cutoff_hz)))
 
 
 def joint_peak_gains(model: TrackingModel, period: float, cutoff_hz: float) -> list[tuple[float, float]]:
-    """(largest |C(f)|, the frequency in Hz where it is reached) per joint, up to Nyquist."""
+    """(largest |C(f)|, the frequency in Hz where it is reached) per joint, up to Nyquist (remembered per model,
+    period and cutoff: a run asks twice, and live tuning asks again for every change elsewhere)."""
+    try:
+        return list(_joint_peak_gains(model, float(period), float(cutoff_hz)))
+    except TypeError:  # a model with unhashable fields (lists): not remembered
+        return list(_joint_peak_gains.__wrapped__(model, float(period), float(cutoff_hz)))
+
+
+@functools.lru_cache(maxsize=32)
+def _joint_peak_gains(model: TrackingModel, period: float, cutoff_hz: float) -> tuple[tuple[float, float], ...]:
     frequency = np.linspace(0.0, 0.5 / period, 4001)
     out = []
     for j in range(model.joints):
         gain = np.abs(compensator_response(model, j, frequency, period, cutoff_hz))
         k = int(np.argmax(gain))
         out.append((float(gain[k]), float(frequency[k])))
-    return out
+    return tuple(out)
 
 
 def gain_warnings(what: str, peaks: list[tuple[float, float]], joint_names: tuple[str, ...],
@@ -147,7 +155,8 @@ def shape_trajectory(
     span = hold * period
     s = (np.arange(1, hold + 1)) * period
     fade = s / 2.0 + span / (2.0 * np.pi) * np.sin(np.pi * s / span)  # ∫ ½(1 + cos(πu/span)) du
-    for j in range(trajectory.shape[1]):
+
+    def shape(j: int) -> None:
         x = trajectory[:, j] - trajectory[0, j]
         velocity = (x[-1] - x[-2]) / period if samples > 1 else 0.0
         stop = x[-1] + velocity * fade
@@ -155,4 +164,20 @@ def shape_trajectory(
         extended = np.concatenate([np.zeros(lead), x, stop, end * down])
         shaped = fft.irfft(fft.rfft(extended) * response(j, frequency), n=total)
         shaped_out[:, j] = shaped[lead : lead + samples] + trajectory[0, j]
+
+    joints = range(trajectory.shape[1])
+    if samples < SHAPE_THREADED_SAMPLES and len(joints) > 1:
+        # each joint on its own (the FFTs and NumPy's ufuncs leave the GIL): the same values as one joint after
+        # the other
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            list(pool.map(shape, joints))
+    else:  # an hour-long run: one joint's run-length temporaries at a time
+        for j in joints:
+            shape(j)
     return shaped_out
+
+
+SHAPE_THREADED_SAMPLES = 1_000_000
+"""Runs shorter than this are shaped two joints at a time (:func:`shape_trajectory`)."""

@@ -141,9 +141,18 @@ def predict_rig(
             gain = peak_gain(model, period, params.precompensation_cutoff)
         else:
             command, gain = q, 1.0
-        # one pair of derivative arrays at a time (an hour-long run: 170 MB each)
-        command_joints = joint_limits_of(t, command, period, robot)
-        actual = simulate_tracking(model, command, period)
+        # one pair of derivative arrays at a time (an hour-long run: 170 MB each); a shorter run checks the command's
+        # limits on a worker thread while this one simulates the tracking (NumPy's and scipy's loops leave the GIL)
+        if q.shape[0] < SPLIT_TORQUE_SAMPLES[1]:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=1) as pool:
+                checking = pool.submit(joint_limits_of, t, command, period, robot)
+                actual = simulate_tracking(model, command, period)
+                command_joints = checking.result()
+        else:
+            command_joints = joint_limits_of(t, command, period, robot)
+            actual = simulate_tracking(model, command, period)
         reversal = from_params(params.reversal_error, params.reversal_frequency) \
             if params.model == "second_order" else None
         if reversal is not None:  # friction at velocity reversals (pipeline/rig/reversal.py)

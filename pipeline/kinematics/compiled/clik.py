@@ -21,6 +21,8 @@ The loop runs over blocks of steps so that ``progress`` is called between blocks
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numba
 import numpy as np
 
@@ -189,7 +191,7 @@ def _apply_joint_limits(q, dq, dq_previous, q_min, q_max, v_max, a_max, period, 
             dq[j] = (min(max(q_next, q_min[j]), q_max[j]) - q[j]) / period
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # nogil: the metrics' reference side runs beside it (runner, issue 23)
 def _clik_block(
     start,
     stop,
@@ -446,10 +448,13 @@ def run_clik_fast(
     q_start: np.ndarray | None = None,
     progress: ProgressCallback | None = None,
     acceleration_limits: np.ndarray | None = None,
+    on_block: Callable[[np.ndarray, int], None] | None = None,
 ) -> ClikResult:
     """Track ``reference`` with the sensor frame: :func:`pipeline.kinematics.clik.run_clik_reference`, compiled.
 
-    ``acceleration_limits`` (rad/s², +inf = not held; None = ``robot.a_max``) as in the reference.
+    ``acceleration_limits`` (rad/s², +inf = not held; None = ``robot.a_max``) as in the reference. ``on_block(q,
+    done)`` after each block (:func:`pipeline.kinematics.clik.run_clik`); with it or ``progress`` the steps run in
+    blocks of at least :data:`MIN_BLOCK_STEPS` (the same values: the loop's state carries over).
 
     Raises RobotError for a robot that is not a serial revolute chain (use ``backend="pinocchio"`` there).
     """
@@ -518,7 +523,7 @@ def run_clik_fast(
     manip = np.empty(steps)
     yaw = np.empty(steps)
 
-    block = steps if progress is None else max(MIN_BLOCK_STEPS, -(-steps // 100))
+    block = steps if progress is None and on_block is None else max(MIN_BLOCK_STEPS, -(-steps // 100))
     for start in range(0, steps, block):
         stop = min(steps, start + block)
         _clik_block(
@@ -545,6 +550,8 @@ def run_clik_fast(
             manip,
             yaw,
         )
+        if on_block is not None:
+            on_block(q_out, stop)
         if progress is not None:
             progress(stop / steps if stop < steps else start / steps)
     if progress is not None:
