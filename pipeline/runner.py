@@ -25,6 +25,7 @@ from pipeline.evaluation.metrics import (
     Spectra,
     VerticalReproduction,
     compare_signals,
+    joint_metrics_from_peaks,
     joint_metrics_of,
     prepare_reference,
     segment_note,
@@ -303,6 +304,21 @@ def _compact_result(t: np.ndarray, readings: np.ndarray, position: np.ndarray, r
     return ImuResult(t, readings[:, :3], readings[:, 3:], position, rotation), readings
 
 
+def _update_peaks(value: np.ndarray, index: np.ndarray, start: int, block: np.ndarray) -> bool:
+    """The running first-largest |value| per column (``value``, ``index``, in place) with the rows of ``block``
+    from sample ``start`` (blocks in time order: strictly larger wins, as np.argmax over the whole series). False
+    (nothing updated) when the block holds a NaN."""
+    magnitude = np.abs(block)
+    if np.isnan(magnitude).any():
+        return False
+    at = np.argmax(magnitude, axis=0)
+    values = magnitude[at, np.arange(block.shape[1])]
+    better = values > value
+    value[better] = values[better]
+    index[better] = start + at[better]
+    return True
+
+
 FOLLOW_BLOCK = 4_096
 """Samples the ideal IMU behind the CLIK waits for at least before it computes a block (:class:`_ImuFollower`;
 the CLIK reports a block of at least this many steps at a time)."""
@@ -316,11 +332,15 @@ class _ImuFollower:
     so the IMU takes the core the CLIK leaves idle instead of sharing two with the rig stage after it."""
 
     def __init__(self, robot: Robot, t: np.ndarray, period: float, keep_pose: bool,
-                 joints_of: Callable[[ClikResult], JointMetrics]) -> None:
+                 joints_of: Callable[[ClikResult], JointMetrics],
+                 joints_from_peaks: Callable[[ClikResult, list[tuple[int, float]], list[tuple[int, float]]],
+                                             JointMetrics]) -> None:
+        """``joints_of(clik)``: the joint metrics from q; ``joints_from_peaks(clik, speed, accel)``: from the peaks of
+        |q̇| and |q̈| (first sample, |value|) per joint, which the follower finds from its blocks' derivatives."""
         import threading
 
         self._steps = t.shape[0]
-        self._args = (robot, t, period, keep_pose, joints_of)
+        self._args = (robot, t, period, keep_pose, joints_of, joints_from_peaks)
         self._condition = threading.Condition()
         self._q: np.ndarray | None = None
         self._available = 0  # rows of _q the CLIK has finished
@@ -371,8 +391,11 @@ class _ImuFollower:
 
     def _follow(self) -> None:
         try:
-            robot, t, period, keep_pose, joints_of = self._args
+            robot, t, period, keep_pose, joints_of, joints_from_peaks = self._args
             steps = self._steps
+            n = robot.model.nv
+            peaks = [np.full(n, -1.0), np.zeros(n, dtype=int), np.full(n, -1.0), np.zeros(n, dtype=int)]
+            finite = True  # np.argmax's NaN rule is not kept across blocks: with a NaN, the joint metrics from q
             readings = np.empty((steps, 6))
             kept = steps if keep_pose else 0
             position = np.empty((kept, 3), dtype=np.float32)
@@ -385,8 +408,11 @@ class _ImuFollower:
                 low, high = max(0, start - 2), min(steps, stop + 2)  # as derivative_blocks
                 velocity, acceleration = joint_derivatives(q[low:high], period)
                 inner = slice(start - low, stop - low)
-                _imu_block(robot, t, q, period, slice(start, stop), velocity[inner], acceleration[inner], readings,
+                velocity, acceleration = velocity[inner], acceleration[inner]
+                _imu_block(robot, t, q, period, slice(start, stop), velocity, acceleration, readings,
                            position, rotation, keep_pose)
+                finite = finite and _update_peaks(peaks[0], peaks[1], start, velocity) \
+                    and _update_peaks(peaks[2], peaks[3], start, acceleration)
                 start = stop
             with self._condition:  # the CLIK's result (finish)
                 while self._clik is None and not self._abandoned:
@@ -395,7 +421,13 @@ class _ImuFollower:
             if clik is None:  # abandoned
                 return
             imu, readings = _compact_result(clik.t, readings, position, rotation)
-            self._outcome = (True, (imu, readings, joints_of(clik)))
+            if finite:
+                speed = [(int(i), float(v)) for v, i in zip(peaks[0], peaks[1], strict=True)]
+                accel = [(int(i), float(v)) for v, i in zip(peaks[2], peaks[3], strict=True)]
+                joints = joints_from_peaks(clik, speed, accel)
+            else:
+                joints = joints_of(clik)
+            self._outcome = (True, (imu, readings, joints))
         except BaseException as error:  # noqa: BLE001 - handed to the caller by result()
             self._outcome = (False, error)
 
@@ -654,6 +686,16 @@ class StagedPipeline:
                 trim_steps,
             )
 
+        def joints_from_peaks(clik: ClikResult, speed: list[tuple[int, float]], accel: list[tuple[int, float]]
+                              ) -> JointMetrics:
+            """:func:`joints_of` with the peaks of |q̇|, |q̈| found block by block (:class:`_ImuFollower`)."""
+            return joint_metrics_from_peaks(
+                clik.t, clik.q, speed, accel, robot.q_min, robot.q_max, robot.v_max, robot.a_max, robot.joint_names,
+                clik.manipulability,
+                clik.position_error if clik.position_tracked else np.zeros_like(clik.position_error),
+                clik.orientation_error, trim_steps,
+            )
+
         following: _ImuFollower | None = None  # the ideal IMU behind the CLIK (a short run's)
 
         def compute_clik() -> ClikResult:
@@ -666,7 +708,7 @@ class StagedPipeline:
             # a short run's ideal IMU follows the CLIK block by block on the core the CLIK leaves idle (an hour-long
             # run keeps its one stage at a time: the memory budget)
             follower = None if self._release_memory else _ImuFollower(
-                robot, task.t, params.clik.period, self.keep_display, joints_of)
+                robot, task.t, params.clik.period, self.keep_display, joints_of, joints_from_peaks)
             try:
                 clik = run_clik(robot, task, params.clik, progress=report("clik"),
                                 acceleration_limits=limit_policy(robot, strict).clik_acceleration_limits(robot.a_max),

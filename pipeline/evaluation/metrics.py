@@ -571,6 +571,17 @@ def joint_metrics_of(
                           position_error, orientation_error, trim_steps)
 
 
+def joint_metrics_from_peaks(
+    t: np.ndarray, q: np.ndarray, speed: list[tuple[int, float]], accel: list[tuple[int, float]],
+    q_min: np.ndarray, q_max: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, joint_names: tuple[str, ...],
+    manipulability: np.ndarray, position_error: np.ndarray, orientation_error: np.ndarray, trim_steps: int,
+) -> JointMetrics:
+    """:func:`joint_metrics` with the peaks of |q̇| and |q̈| given: per joint (first sample of the largest |value|,
+    that |value|), as a caller that differenced q block by block found them."""
+    return _joint_metrics(t, q, speed, accel, q_min, q_max, v_max, a_max, joint_names, manipulability,
+                          position_error, orientation_error, trim_steps)
+
+
 def _peak(values: np.ndarray) -> tuple[int, float]:
     """(first sample of the largest |value|, that |value|)."""
     at = int(np.argmax(np.abs(values)))

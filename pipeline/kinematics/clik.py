@@ -96,34 +96,13 @@ def task_reference(
     angular_ff = interp(angular_velocity)
     if feedforward == "step" and steps > 1:
         velocity_ff[:-1] = np.diff(position, axis=0) / period
-        angular_ff[:-1] = _rotation_increments(rot) / period
+        angular_ff[:-1] = rotation_increments(rot) / period
     out = TaskReference(t, position, velocity_ff, rot, angular_ff, mode)
     freeze_arrays(out.t, out.position, out.velocity, out.rotation, out.angular_velocity)
     return out
 
 
-SPLIT_INCREMENTS = (20_000, 1_000_000)
-"""A task reference of at least the first and fewer than the second many steps has its rotation increments computed
-in two halves on two threads (each increment reads two neighbouring attitudes only: the same values)."""
-
-
-def _rotation_increments(rotation: np.ndarray) -> np.ndarray:
-    """:func:`rotation_increments`, in two halves on two threads for a run of :data:`SPLIT_INCREMENTS` steps (the
-    compiled loop leaves the GIL; it is on the path to the CLIK, with nothing beside it)."""
-    steps = rotation.shape[0]
-    if not SPLIT_INCREMENTS[0] <= steps < SPLIT_INCREMENTS[1]:
-        return rotation_increments(rotation)
-    from concurrent.futures import ThreadPoolExecutor
-
-    middle = steps // 2
-    rotation = np.ascontiguousarray(rotation)
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        first = pool.submit(rotation_increments, rotation[: middle + 1])
-        second = rotation_increments(rotation[middle:])
-        return np.concatenate([first.result(), second])
-
-
-@numba.njit(cache=True, nogil=True)  # nogil: two halves at once (_rotation_increments)
+@numba.njit(cache=True)
 def rotation_increments(rotation: np.ndarray) -> np.ndarray:
     """World-frame rotation vectors log(R_{k+1} R_kᵀ) of consecutive attitudes, (M−1, 3).
 

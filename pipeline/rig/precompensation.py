@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from scipy import fft
@@ -126,9 +128,41 @@ def precompensate(model: TrackingModel, ideal: np.ndarray, period: float, cutoff
     # padding: long enough for the advance and the inverse's impulse response (≈ a few periods of the lowest
     # frequency it reshapes) to die out before the smooth return
     return shape_trajectory(
-        ideal, lambda j, frequency: compensator_response(model, j, frequency, period, cutoff_hz), period,
+        ideal, lambda j, frequency: _remembered_response(model, j, frequency, period, cutoff_hz), period,
         lead_time=1.0 + model.delay + 20.0 / cutoff_hz,
     )
+
+
+REMEMBERED_BINS = 1 << 17
+"""Compensator responses on at most this many frequency bins (runs up to ~8 min at 2 ms) are remembered
+(:func:`_remembered_response`): 2 MB each at most, :data:`REMEMBERED_RESPONSES` of them."""
+REMEMBERED_RESPONSES = 12
+_RESPONSES: dict[tuple[Any, ...], tuple[np.ndarray, np.ndarray]] = {}
+_RESPONSES_LOCK = threading.Lock()
+
+
+def _remembered_response(model: TrackingModel, joint: int, frequency: np.ndarray, period: float,
+                         cutoff_hz: float) -> np.ndarray:
+    """:func:`compensator_response` (read-only), remembered per model, joint, period, cutoff and frequency bins: a
+    run's six joints cost as much as its FFTs, and live tuning keeps the rig and the run length while the washout
+    or the CLIK changes. The same array the function gives for those arguments."""
+    if frequency.shape[0] > REMEMBERED_BINS:
+        return compensator_response(model, joint, frequency, period, cutoff_hz)
+    key = (model, joint, float(period), float(cutoff_hz), frequency.shape[0])
+    try:
+        with _RESPONSES_LOCK:
+            kept = _RESPONSES.get(key)
+    except TypeError:  # a model with unhashable fields (lists): not remembered
+        return compensator_response(model, joint, frequency, period, cutoff_hz)
+    if kept is not None and np.array_equal(kept[0], frequency):
+        return kept[1]
+    response = compensator_response(model, joint, frequency, period, cutoff_hz)
+    response.flags.writeable = False
+    with _RESPONSES_LOCK:
+        if len(_RESPONSES) >= REMEMBERED_RESPONSES:
+            _RESPONSES.pop(next(iter(_RESPONSES)))  # the oldest
+        _RESPONSES[key] = (np.array(frequency), response)
+    return response
 
 
 def shape_trajectory(
