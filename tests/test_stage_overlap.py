@@ -30,13 +30,13 @@ def _one_after_the_other(self, beside, main, timings):  # noqa: ANN001, ANN202 -
 def test_imu_beside_the_rig_gives_the_sequential_results_with_ordered_progress(monkeypatch) -> None:  # noqa: ANN001
     caller = threading.get_ident()
     imu_threads: list[int] = []
-    compact = runner._compact_imu
+    compact = runner._imu_block  # each block of the ideal IMU (behind the CLIK, or beside the rig)
 
     def recording(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
         imu_threads.append(threading.get_ident())
         return compact(*args, **kwargs)
 
-    monkeypatch.setattr(runner, "_compact_imu", recording)
+    monkeypatch.setattr(runner, "_imu_block", recording)
     reports: list[tuple[str, float, int]] = []
     together = StagedPipeline().run(_params(), progress=lambda stage, fraction: reports.append(
         (stage, fraction, threading.get_ident())))
