@@ -758,20 +758,27 @@ class StagedPipeline:
             reference = reference_on_grid(scenario, clik.t, params.metrics.band_hz, scenario_readings)
             prepared, latency_reference = self._prepared_reference(reference_key, preparing, reference)
             # the ideal and the on-rig comparison share the reference's filtering (one pass per channel); the
-            # on-rig latency of each judged channel is measured beside them, on the same threads
+            # on-rig latency of each judged channel is measured beside them, on the same threads (a long run: after
+            # them, by evaluate_rig, one channel at a time: a latency's FFTs of twice the run beside a channel's
+            # filtering would not fit the hour's memory budget)
             on_rig = () if rig_prediction.model is None else (rig_prediction.reproduced,)
-            from concurrent.futures import ThreadPoolExecutor
-
-            with ThreadPoolExecutor(max_workers=COMPARE_THREADS) as pool:
-                measuring = [pool.submit(
-                    rig_latencies, rig_prediction, reference, reproduced, mode=params.mode,
-                    metrics_params=params.metrics, latency_reference=latency_reference,
-                    reference_bands=None if prepared is None else {
-                        name: prepared.channels[i].band for i, name in enumerate(CHANNELS)},
-                    names=(name,)) for name in MODE_CHANNELS[params.mode]]
+            latencies = None
+            if self._release_memory:
                 (channels, spectra), *rig_comparison = compare_signals(reference, (reproduced, *on_rig), rate,
-                                                                       params.metrics, prepared, pool)
-                latencies = _merged_latencies([job.result() for job in measuring])
+                                                                       params.metrics)
+            else:
+                from concurrent.futures import ThreadPoolExecutor
+
+                with ThreadPoolExecutor(max_workers=COMPARE_THREADS) as pool:
+                    measuring = [pool.submit(
+                        rig_latencies, rig_prediction, reference, reproduced, mode=params.mode,
+                        metrics_params=params.metrics, latency_reference=latency_reference,
+                        reference_bands=None if prepared is None else {
+                            name: prepared.channels[i].band for i, name in enumerate(CHANNELS)},
+                        names=(name,)) for name in MODE_CHANNELS[params.mode]]
+                    (channels, spectra), *rig_comparison = compare_signals(reference, (reproduced, *on_rig), rate,
+                                                                           params.metrics, prepared, pool)
+                    latencies = _merged_latencies([job.result() for job in measuring])
             failures = []
             if clik.diverged_at is not None:
                 failures.append(

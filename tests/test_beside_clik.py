@@ -222,3 +222,20 @@ def test_precompensation_threads_and_remembered_responses_give_the_same_command(
     assert precompensation.peak_gain(model, 0.002, 15.0) == max(
         float(np.max(np.abs(precompensation.compensator_response(model, j, np.linspace(0, 250, 4001), 0.002, 15.0))))
         for j in range(6))
+
+
+def test_a_long_run_keeps_its_stages_one_at_a_time_with_the_same_numbers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """From LONG_RUN_SAMPLES (here lowered) nothing runs beside the CLIK and the latencies come after the
+    comparison (the hour's memory budget): the same numbers as the short run's path."""
+    params = _params(12.0)
+    short = runner.run(params=params)
+    monkeypatch.setattr(runner, "LONG_RUN_SAMPLES", 1_000)
+    monkeypatch.setattr(runner, "_ImuFollower", lambda *args, **kwargs: pytest.fail("no follower on a long run"))
+    monkeypatch.setattr(runner, "_prepare_reference", lambda *args: pytest.fail("no prepared reference"))
+    long = runner.run(params=params)
+    assert np.array_equal(long.imu.specific_force, short.imu.specific_force)
+    assert long.ideal_metrics.channels == short.ideal_metrics.channels and long.ideal_metrics.joints == \
+        short.ideal_metrics.joints
+    assert (long.rig.latency, long.rig.ideal_latency, long.rig.shape_error) == (
+        short.rig.latency, short.rig.ideal_latency, short.rig.shape_error)
+    assert long.metrics.verdict == short.metrics.verdict
