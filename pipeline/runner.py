@@ -636,8 +636,9 @@ class StagedPipeline:
         # worker thread from here, beside the washout and the CLIK (which leave the GIL; one core idles there
         # otherwise), and kept between requests that leave the scenario alone (a long run computes it channel by
         # channel in the metrics instead: its prepared arrays would not fit the hour's memory budget)
-        reference_key = (scenario, params.clik.period, params.metrics, params.mode)
-        preparing = None if self._release_memory or self._cached("reference", reference_key) \
+        # (not even its key on a long run: the key would keep this scenario's contiguous f and ω, 82 MB on an hour)
+        reference_key = None if self._release_memory else (scenario, params.clik.period, params.metrics, params.mode)
+        preparing = None if reference_key is None or self._cached("reference", reference_key) \
             else _Beside(lambda grid=scenario, readings=scenario_readings: _prepare_reference(grid, params, readings))
 
         washout_params = params.accel_washout if params.mode == "accel" else params.gyro_washout
