@@ -3,6 +3,13 @@
 :class:`StagedPipeline` remembers the last output of each stage with the inputs it was computed from, so a
 change of one parameter recomputes only the stages downstream of it (a filter change does not reload the
 robot; a threshold change only re-judges the metrics). ``run`` uses a fresh one.
+
+On the two cores, a short run (below :data:`LONG_RUN_SAMPLES`) fills the one the compiled CLIK leaves idle: the
+metrics' reference side (:func:`~pipeline.evaluation.metrics.prepare_reference`, the latency spectra) is prepared
+on a worker thread from the resampling on, and kept while the scenario stays; the ideal IMU and its joint metrics
+follow the CLIK block by block (:class:`_ImuFollower`), so the ``imu`` timing is the wait for its last block.
+Every number is the one the stages give one after the other (tests/test_beside_clik.py). An hour-long run keeps
+its stages one at a time (its memory budget).
 """
 
 from __future__ import annotations
