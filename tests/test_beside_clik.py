@@ -210,7 +210,8 @@ def test_precompensation_threads_and_remembered_responses_give_the_same_command(
     ideal = np.cumsum(rng.normal(scale=1e-4, size=(6000, 6)), axis=0)
     precompensation._RESPONSES.clear()  # noqa: SLF001
     threaded = precompensation.precompensate(model, ideal, 0.002, 15.0)
-    assert len(precompensation._RESPONSES) == 6  # noqa: SLF001 - one per joint
+    (kept_responses,) = precompensation._RESPONSES.values()  # noqa: SLF001 - one entry: every joint's
+    assert len(kept_responses[1]) == 6
     again = precompensation.precompensate(model, ideal, 0.002, 15.0)  # from the remembered responses
     monkeypatch.setattr(precompensation, "SHAPE_THREADED_SAMPLES", 0)
     monkeypatch.setattr(precompensation, "REMEMBERED_BINS", 0)
@@ -219,6 +220,10 @@ def test_precompensation_threads_and_remembered_responses_give_the_same_command(
     frequency = np.fft.rfftfreq(4096, 0.002)
     kept = precompensation._remembered_response(model, 2, frequency, 0.002, 15.0)  # noqa: SLF001
     assert np.array_equal(kept, precompensation.compensator_response(model, 2, frequency, 0.002, 15.0))
+    for delay in (0.0, 0.004, 0.006, 0.0113):  # none, whole periods (0.006 / 0.002 = 2.9999…), a fraction
+        other = dataclasses.replace(model, delay=delay)
+        for j, response in enumerate(precompensation.compensator_responses(other, frequency, 0.002, 15.0)):
+            assert np.array_equal(response, precompensation.compensator_response(other, j, frequency, 0.002, 15.0))
     assert precompensation.peak_gain(model, 0.002, 15.0) == max(
         float(np.max(np.abs(precompensation.compensator_response(model, j, np.linspace(0, 250, 4001), 0.002, 15.0))))
         for j in range(6))

@@ -71,6 +71,33 @@ def compensator_response(
     return np.exp(1j * theta * whole) * (inverse + 1.0 - weight)
 
 
+def compensator_responses(model: TrackingModel, frequency_hz: np.ndarray, period: float, cutoff_hz: float
+                          ) -> list[np.ndarray]:
+    """:func:`compensator_response` of every joint, the parts the joints share (e^{−jθ}, the fractional delay's
+    interpolation, the taper, the whole-period advance: the delay is the model's, not a joint's) computed once:
+    the same operations on the same values, so each array is the one the per-joint call gives."""
+    theta = 2.0 * np.pi * np.asarray(frequency_hz, dtype=float) * period
+    steps = model.delay / period  # as discrete_response
+    whole = int(math.floor(steps + 1e-9))
+    fraction = steps - whole
+    if fraction < 1e-9:
+        fraction = 0.0
+    z1 = np.exp(-1j * theta)
+    interpolation = (1.0 - fraction) + fraction * z1
+    weight = taper(frequency_hz, cutoff_hz)
+    inside = weight > 0.0
+    advance = np.exp(1j * theta * whole)
+    responses = []
+    for joint in range(model.joints):
+        sos = model.lag_sos(joint, period)[0]
+        lag = (sos[0] + sos[1] * z1 + sos[2] * z1 * z1) / (sos[3] + sos[4] * z1 + sos[5] * z1 * z1)
+        partial = interpolation * lag
+        inverse = np.zeros_like(partial)
+        inverse[inside] = weight[inside] / partial[inside]
+        responses.append(advance * (inverse + 1.0 - weight))
+    return responses
+
+
 def peak_gain(model: TrackingModel, period: float, cutoff_hz: float) -> float:
     """Largest |C(f)| over all joints and frequencies up to Nyquist (how much the command can amplify): the largest
     of :func:`joint_peak_gains` (one evaluation serves the prediction and the verdict's warnings)."""
@@ -135,9 +162,9 @@ def precompensate(model: TrackingModel, ideal: np.ndarray, period: float, cutoff
 
 REMEMBERED_BINS = 1 << 17
 """Compensator responses on at most this many frequency bins (runs up to ~8 min at 2 ms) are remembered
-(:func:`_remembered_response`): 2 MB each at most, :data:`REMEMBERED_RESPONSES` of them."""
-REMEMBERED_RESPONSES = 12
-_RESPONSES: dict[tuple[Any, ...], tuple[np.ndarray, np.ndarray]] = {}
+(:func:`_remembered_response`): 2 MB per joint at most, for :data:`REMEMBERED_RESPONSES` runs' settings."""
+REMEMBERED_RESPONSES = 2
+_RESPONSES: dict[tuple[Any, ...], tuple[np.ndarray, list[np.ndarray]]] = {}
 _RESPONSES_LOCK = threading.Lock()
 
 
@@ -148,21 +175,21 @@ def _remembered_response(model: TrackingModel, joint: int, frequency: np.ndarray
     or the CLIK changes. The same array the function gives for those arguments."""
     if frequency.shape[0] > REMEMBERED_BINS:
         return compensator_response(model, joint, frequency, period, cutoff_hz)
-    key = (model, joint, float(period), float(cutoff_hz), frequency.shape[0])
+    key = (model, float(period), float(cutoff_hz), frequency.shape[0])
     try:
-        with _RESPONSES_LOCK:
-            kept = _RESPONSES.get(key)
+        hash(key)
     except TypeError:  # a model with unhashable fields (lists): not remembered
         return compensator_response(model, joint, frequency, period, cutoff_hz)
-    if kept is not None and np.array_equal(kept[0], frequency):
-        return kept[1]
-    response = compensator_response(model, joint, frequency, period, cutoff_hz)
-    response.flags.writeable = False
-    with _RESPONSES_LOCK:
-        if len(_RESPONSES) >= REMEMBERED_RESPONSES:
-            _RESPONSES.pop(next(iter(_RESPONSES)))  # the oldest
-        _RESPONSES[key] = (np.array(frequency), response)
-    return response
+    with _RESPONSES_LOCK:  # one thread computes every joint's (compensator_responses), the others wait for it
+        kept = _RESPONSES.get(key)
+        if kept is None or not np.array_equal(kept[0], frequency):
+            responses = compensator_responses(model, frequency, period, cutoff_hz)
+            for response in responses:
+                response.flags.writeable = False
+            if len(_RESPONSES) >= REMEMBERED_RESPONSES:
+                _RESPONSES.pop(next(iter(_RESPONSES)))  # the oldest
+            kept = _RESPONSES[key] = (np.array(frequency), responses)
+    return kept[1][joint]
 
 
 def shape_trajectory(
