@@ -220,7 +220,7 @@ def test_precompensation_threads_and_remembered_responses_give_the_same_command(
     frequency = np.fft.rfftfreq(4096, 0.002)
     kept = precompensation._remembered_response(model, 2, frequency, 0.002, 15.0)  # noqa: SLF001
     assert np.array_equal(kept, precompensation.compensator_response(model, 2, frequency, 0.002, 15.0))
-    for delay in (0.0, 0.004, 0.006, 0.0113):  # none, whole periods (0.006 / 0.002 = 2.9999…), a fraction
+    for delay in (0.0, 0.004, 0.086, 0.0113):  # none, whole periods (0.086 / 0.002 = 42.99999999999999), a part
         other = dataclasses.replace(model, delay=delay)
         for j, response in enumerate(precompensation.compensator_responses(other, frequency, 0.002, 15.0)):
             assert np.array_equal(response, precompensation.compensator_response(other, j, frequency, 0.002, 15.0))
