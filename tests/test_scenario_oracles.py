@@ -816,3 +816,30 @@ def test_the_adhesion_a_run_simulates_is_the_one_its_info_states(monkeypatch, na
         s = np.linspace(start, end, 50)
         np.testing.assert_array_equal(captured["mu"].value(s), mu, err_msg=f"{name} {start}–{end} m")
         assert mu in values.values()
+
+
+CARBODY_MODES_HZ, BOGIE_CONTENT_HZ = (0.5, 2.0), (3.0, 9.0)
+"""The vibration's stated source (``VIBRATION_SPEC["source"]``): carbody modes 0.5–2 Hz, bogie content 3–9 Hz."""
+
+
+def test_every_temporal_vibration_mode_lies_in_the_band_its_source_states_and_is_drawn_inside_it() -> None:
+    """Each temporal mode's frequency band lies inside the carbody (0.5–2 Hz) or the bogie (3–9 Hz) range the
+    table's source states, the larger-amplitude mode of a channel is the carbody's, and ``Vibration.railway``
+    draws every mode's frequency inside its band and its amplitude at 0.6–1.0 of the stated one (40 seeds)."""
+    spec = scenarios.VIBRATION_SPEC
+    assert "carbody modes 0.5–2 Hz" in spec["source"] and "bogie content 3–9 Hz" in spec["source"]
+    for channel, modes in spec["temporal"].items():
+        for f_low, f_high, _ in modes:
+            assert f_low < f_high, channel
+            assert any(low <= f_low and f_high <= high for low, high in (CARBODY_MODES_HZ, BOGIE_CONTENT_HZ)), \
+                f"{channel}: {f_low}–{f_high} Hz is in neither stated range"
+        carbody = [m for m in modes if m[1] <= CARBODY_MODES_HZ[1]]
+        assert carbody and max(m[2] for m in carbody) == max(m[2] for m in modes), channel
+    for seed in range(40):
+        vibration = scenarios.Vibration.railway(np.random.default_rng(seed))
+        for channel, modes in spec["temporal"].items():
+            drawn = vibration.temporal[channel]
+            assert drawn.shape == (len(modes), 3)
+            for (amplitude, omega, phase), (f_low, f_high, stated) in zip(drawn, modes, strict=True):
+                assert 2 * math.pi * f_low <= omega <= 2 * math.pi * f_high, (seed, channel)
+                assert 0.6 * stated <= amplitude <= stated and 0.0 <= phase <= 2 * math.pi
