@@ -182,6 +182,16 @@ def test_measured_vertical_band_stops_at_band_hz():
     narrow = MetricsParams(band_hz=2.0)
     result = vertical_reproduction(ParameterSet().accel_washout, spectra, Thresholds(), narrow)
     assert result.measured_band_hz == (0.5, 2.0)
+    # coherence: a bin below the level is not measured (the widest run is then 4 … 10 Hz, 13 bins, against 0.5 … 3 Hz,
+    # 6 bins); one exactly at the level is
+    gain[2, frequency == 3.0] = 1.0
+    level = metrics.coherence_level
+    spectra.coherence[2, frequency == 3.5] = level - 0.01
+    result = vertical_reproduction(ParameterSet().accel_washout, spectra, Thresholds(), metrics)
+    assert result.measured_band_hz == (4.0, 10.0)
+    spectra.coherence[2, frequency == 3.5] = level
+    result = vertical_reproduction(ParameterSet().accel_washout, spectra, Thresholds(), metrics)
+    assert result.measured_band_hz == (0.5, 10.0)
 
 
 def test_a_joint_clamped_exactly_at_its_limit_does_not_fail():

@@ -374,3 +374,17 @@ def test_a_band_without_a_single_spectral_bin_reports_zero_coherence_not_a_crash
     for metric in channels.values():
         assert (metric.mean_coherence, metric.min_coherence, metric.band_bins) == (0.0, 0.0, 0)
         assert metric.energetic_coherence is None and metric.energetic_bins == 0
+
+
+def test_the_segment_note_counts_one_sample_less_as_shortened_and_grid_rounding_as_not() -> None:
+    """``segment_note`` by hand (trim 0, 100 Hz, MIN_WELCH_SEGMENTS = 7, so the longest segment is ⌊2J/8⌋ samples of
+    a judged run of J): a 10 s segment fits in J = 4000 (no note); at J = 3996 it loses one sample (999: "shortened
+    to 9.99 s"); a 10.004 s segment is 1000 samples on the grid, which rounds, not shortens (no note)."""
+    from pipeline.evaluation.metrics import MIN_WELCH_SEGMENTS, segment_note
+
+    assert MIN_WELCH_SEGMENTS == 7
+    exact = MetricsParams(trim=0.0, segment=10.0)
+    assert segment_note(4000, 100.0, exact) is None
+    note = segment_note(3996, 100.0, exact)
+    assert note is not None and note.startswith("metrics.segment 10 s shortened to 9.99 s: the judged run holds 40 s")
+    assert segment_note(4000, 100.0, MetricsParams(trim=0.0, segment=10.004)) is None
