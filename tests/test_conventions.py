@@ -244,3 +244,21 @@ def test_every_smart_six_axis_sign_agrees_with_the_lar_comau_urdf() -> None:
             np.testing.assert_allclose(ours[i], lar_axes[i], atol=5e-4, err_msg=f"axis {i + 1} at {controller_deg}")
         wrist = _joint_origins("smart_six", convention.from_controller(controller))[4]
         np.testing.assert_allclose(wrist, lar_wrist, atol=3e-4)  # lar_comau's pi/2 is 1.57075: 0.1 mm
+
+
+def test_smart_six_travel_margins_with_the_default_search_are_the_ones_robots_readme_states() -> None:
+    """robots/README.md documents the neutral pose by its straight-line travel, attitude held: +x 603, −x 637,
+    ±y 1099, +z 607, −z 1539 mm. ``travel_margins`` with its default search (1 cm steps, bisected to 1 mm) gives
+    them to the millimetre, each ≥ 0 and below the 2 m it explores."""
+    import re
+    from pathlib import Path
+
+    from pipeline.kinematics.travel import travel_margins
+
+    text = " ".join((Path(__file__).resolve().parents[1] / "robots" / "README.md").read_text().split())
+    stated = re.search(r"check\): \+x (\d+), -x (\d+), ±y (\d+), \+z (\d+), -z (\d+) mm", text)
+    assert stated is not None, "robots/README.md no longer states the SMART SiX travel"
+    plus_x, minus_x, y, plus_z, minus_z = (int(v) / 1000.0 for v in stated.groups())
+    margins = travel_margins(load_robot("smart_six")).as_tuple()
+    assert all(0.0 <= m < 2.0 for m in margins)
+    np.testing.assert_allclose(margins, (plus_x, minus_x, y, y, plus_z, minus_z), atol=1.5e-3)
