@@ -46,6 +46,11 @@ def _one_line(message: str) -> str:
     return " ".join(str(message).split())
 
 
+def _size(content: bytes) -> str:
+    """An upload's size in the unit that shows its digits: kB below 0.1 MB."""
+    return f"{len(content) / 1e6:.2f} MB" if len(content) >= 100_000 else f"{len(content) / 1e3:.1f} kB"
+
+
 def add_tab(app: Shell, tabs: Any) -> RigLoopView:
     """The "Rig loop" tab; the one call the shell makes where it builds the tabs."""
     with tabs.add_tab("Rig loop", viser.Icon.REPEAT):
@@ -182,7 +187,7 @@ class RigLoopView:
             return False
         self.log_path, self.log_name = target, target.name
         self.iterate_button.disabled = False
-        self.status_md.content = f"log **{self.log_name}** ({len(content) / 1e6:.2f} MB): press Iterate"
+        self.status_md.content = f"log **{self.log_name}** ({_size(content)}): press Iterate"
         return True
 
     def use_imu(self, filename: str, content: bytes, client: Any = None) -> bool:
@@ -193,7 +198,7 @@ class RigLoopView:
             return False
         self.imu_path, self.imu_name = target, target.name
         self.imu_md.content = (f"<small>learning from the IMU recording **{self.imu_name}** "
-                               f"({len(content) / 1e6:.2f} MB) above 0.1 Hz, the encoders below</small>")
+                               f"({_size(content)}) above 0.1 Hz, the encoders below</small>")
         self.imu_forget.visible = True
         return True
 
