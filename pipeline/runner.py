@@ -353,9 +353,7 @@ class _ImuFollower:
         self._available = 0  # rows of _q the CLIK has finished
         self._clik: ClikResult | None = None
         self._abandoned = False
-        self._outcome: tuple[bool, Any] | None = None
-        self._thread = threading.Thread(target=self._follow, name="ideal-imu", daemon=True)
-        self._thread.start()
+        self._worker = _Beside(self._follow, name="ideal-imu")
 
     def advance(self, q: np.ndarray, done: int) -> None:
         """The CLIK's ``on_block``: the first ``done`` rows of ``q`` are final."""
@@ -377,12 +375,7 @@ class _ImuFollower:
 
     def result(self) -> tuple[ImuResult, np.ndarray, JointMetrics]:
         """(the ideal IMU, its (M, 6) readings, the joint metrics), as the IMU stage's compute gives them."""
-        self._thread.join()
-        assert self._outcome is not None
-        done, value = self._outcome
-        if not done:
-            raise value
-        return value
+        return self._worker.result()
 
     def _wait(self, start: int) -> tuple[np.ndarray | None, int]:
         """(q, the end of the next block from ``start`` whose derivatives are final), or (None, 0) if abandoned."""
@@ -396,47 +389,45 @@ class _ImuFollower:
                     return self._q, min(stop, start + IMU_BLOCK)
                 self._condition.wait()
 
-    def _follow(self) -> None:
-        try:
-            robot, t, period, keep_pose, joints_of, joints_from_peaks = self._args
-            steps = self._steps
-            n = robot.model.nv
-            peaks = [np.full(n, -1.0), np.zeros(n, dtype=int), np.full(n, -1.0), np.zeros(n, dtype=int)]
-            finite = True  # np.argmax's NaN rule is not kept across blocks: with a NaN, the joint metrics from q
-            readings = np.empty((steps, 6))
-            kept = steps if keep_pose else 0
-            position = np.empty((kept, 3), dtype=np.float32)
-            rotation = np.empty((kept, 3, 3), dtype=np.float32)
-            start = 0
-            while start < steps:
-                q, stop = self._wait(start)
-                if q is None:
-                    return
-                low, high = max(0, start - 2), min(steps, stop + 2)  # as derivative_blocks
-                velocity, acceleration = joint_derivatives(q[low:high], period)
-                inner = slice(start - low, stop - low)
-                velocity, acceleration = velocity[inner], acceleration[inner]
-                _imu_block(robot, t, q, period, slice(start, stop), velocity, acceleration, readings,
-                           position, rotation, keep_pose)
-                finite = finite and _update_peaks(peaks[0], peaks[1], start, velocity) \
-                    and _update_peaks(peaks[2], peaks[3], start, acceleration)
-                start = stop
-            with self._condition:  # the CLIK's result (finish)
-                while self._clik is None and not self._abandoned:
-                    self._condition.wait()
-                clik = self._clik
-            if clik is None:  # abandoned
-                return
-            imu, readings = _compact_result(clik.t, readings, position, rotation)
-            if finite:
-                speed = [(int(i), float(v)) for v, i in zip(peaks[0], peaks[1], strict=True)]
-                accel = [(int(i), float(v)) for v, i in zip(peaks[2], peaks[3], strict=True)]
-                joints = joints_from_peaks(clik, speed, accel)
-            else:
-                joints = joints_of(clik)
-            self._outcome = (True, (imu, readings, joints))
-        except BaseException as error:  # noqa: BLE001 - handed to the caller by result()
-            self._outcome = (False, error)
+    def _follow(self) -> tuple[ImuResult, np.ndarray, JointMetrics] | None:
+        """The follower's work (on its thread): None when abandoned."""
+        robot, t, period, keep_pose, joints_of, joints_from_peaks = self._args
+        steps = self._steps
+        n = robot.model.nv
+        peaks = [np.full(n, -1.0), np.zeros(n, dtype=int), np.full(n, -1.0), np.zeros(n, dtype=int)]
+        finite = True  # np.argmax's NaN rule is not kept across blocks: with a NaN, the joint metrics from q
+        readings = np.empty((steps, 6))
+        kept = steps if keep_pose else 0
+        position = np.empty((kept, 3), dtype=np.float32)
+        rotation = np.empty((kept, 3, 3), dtype=np.float32)
+        start = 0
+        while start < steps:
+            q, stop = self._wait(start)
+            if q is None:
+                return None
+            low, high = max(0, start - 2), min(steps, stop + 2)  # as derivative_blocks
+            velocity, acceleration = joint_derivatives(q[low:high], period)
+            inner = slice(start - low, stop - low)
+            velocity, acceleration = velocity[inner], acceleration[inner]
+            _imu_block(robot, t, q, period, slice(start, stop), velocity, acceleration, readings,
+                       position, rotation, keep_pose)
+            finite = finite and _update_peaks(peaks[0], peaks[1], start, velocity) \
+                and _update_peaks(peaks[2], peaks[3], start, acceleration)
+            start = stop
+        with self._condition:  # the CLIK's result (finish)
+            while self._clik is None and not self._abandoned:
+                self._condition.wait()
+            clik = self._clik
+        if clik is None:  # abandoned
+            return None
+        imu, readings = _compact_result(clik.t, readings, position, rotation)
+        if finite:
+            speed = [(int(i), float(v)) for v, i in zip(peaks[0], peaks[1], strict=True)]
+            accel = [(int(i), float(v)) for v, i in zip(peaks[2], peaks[3], strict=True)]
+            joints = joints_from_peaks(clik, speed, accel)
+        else:
+            joints = joints_of(clik)
+        return imu, readings, joints
 
 
 def fit_neutral_to_run(params: ParameterSet) -> tuple[ParameterSet, Any]:
@@ -485,7 +476,7 @@ class _Beside:
     what it returned (or raises what it raised). A run that never asks (cancelled, failed) does not wait for it:
     it finishes on its own and is dropped."""
 
-    def __init__(self, compute: Callable[[], Any]) -> None:
+    def __init__(self, compute: Callable[[], Any], name: str = "metrics-reference") -> None:
         import threading
 
         self._outcome: tuple[bool, Any] | None = None
@@ -496,7 +487,7 @@ class _Beside:
             except BaseException as error:  # noqa: BLE001 - handed to the caller by result()
                 self._outcome = (False, error)
 
-        self._thread = threading.Thread(target=work, name="metrics-reference", daemon=True)
+        self._thread = threading.Thread(target=work, name=name, daemon=True)
         self._thread.start()
 
     def result(self) -> Any:

@@ -44,13 +44,19 @@ def taper(frequency_hz: np.ndarray, cutoff_hz: float) -> np.ndarray:
     return 0.5 * (1.0 + np.cos(np.pi * x))
 
 
-def discrete_response(model: TrackingModel, joint: int, period: float, theta: np.ndarray) -> tuple[int, np.ndarray]:
-    """Whole-period shift m and the frequency response I(θ)·G(θ) of one joint on the sample grid."""
+def delay_steps(model: TrackingModel, period: float) -> tuple[int, float]:
+    """The model's transport delay in periods: (whole periods m, the fraction left, 0 within 1e-9)."""
     steps = model.delay / period
     whole = int(math.floor(steps + 1e-9))
     fraction = steps - whole
     if fraction < 1e-9:
         fraction = 0.0
+    return whole, fraction
+
+
+def discrete_response(model: TrackingModel, joint: int, period: float, theta: np.ndarray) -> tuple[int, np.ndarray]:
+    """Whole-period shift m and the frequency response I(θ)·G(θ) of one joint on the sample grid."""
+    whole, fraction = delay_steps(model, period)
     z1 = np.exp(-1j * theta)
     interpolation = (1.0 - fraction) + fraction * z1
     sos = model.lag_sos(joint, period)[0]
@@ -77,11 +83,7 @@ def compensator_responses(model: TrackingModel, frequency_hz: np.ndarray, period
     interpolation, the taper, the whole-period advance: the delay is the model's, not a joint's) computed once:
     the same operations on the same values, so each array is the one the per-joint call gives."""
     theta = 2.0 * np.pi * np.asarray(frequency_hz, dtype=float) * period
-    steps = model.delay / period  # as discrete_response
-    whole = int(math.floor(steps + 1e-9))
-    fraction = steps - whole
-    if fraction < 1e-9:
-        fraction = 0.0
+    whole, fraction = delay_steps(model, period)
     z1 = np.exp(-1j * theta)
     interpolation = (1.0 - fraction) + fraction * z1
     weight = taper(frequency_hz, cutoff_hz)
