@@ -203,6 +203,19 @@ def test_the_reference_side_is_kept_while_the_scenario_stays(monkeypatch: pytest
     assert changed.metrics.verdict == fresh.metrics.verdict
 
 
+def _one_joint_response(model: TrackingModel, joint: int, frequency: np.ndarray, period: float,
+                        cutoff_hz: float) -> np.ndarray:
+    """C(θ) of one joint written out from its definition (``discrete_response`` and the taper), as the per-joint
+    compensator response was computed before the joints shared their common parts."""
+    theta = 2.0 * np.pi * frequency * period
+    whole, partial = precompensation.discrete_response(model, joint, period, theta)
+    weight = precompensation.taper(frequency, cutoff_hz)
+    inverse = np.zeros_like(partial)
+    inside = weight > 0.0
+    inverse[inside] = weight[inside] / partial[inside]
+    return np.exp(1j * theta * whole) * (inverse + 1.0 - weight)
+
+
 def test_precompensation_threads_and_remembered_responses_give_the_same_command(
         monkeypatch: pytest.MonkeyPatch) -> None:
     model = TrackingModel(0.012, (9.0, 10.0, 11.0, 12.0, 13.0, 14.0), (0.6, 0.65, 0.7, 0.7, 0.75, 0.8))
@@ -223,7 +236,7 @@ def test_precompensation_threads_and_remembered_responses_give_the_same_command(
     for delay in (0.0, 0.004, 0.086, 0.0113):  # none, whole periods (0.086 / 0.002 = 42.99999999999999), a part
         other = dataclasses.replace(model, delay=delay)
         for j, response in enumerate(precompensation.compensator_responses(other, frequency, 0.002, 15.0)):
-            assert np.array_equal(response, precompensation.compensator_response(other, j, frequency, 0.002, 15.0))
+            assert np.array_equal(response, _one_joint_response(other, j, frequency, 0.002, 15.0))
     assert precompensation.peak_gain(model, 0.002, 15.0) == max(
         float(np.max(np.abs(precompensation.compensator_response(model, j, np.linspace(0, 250, 4001), 0.002, 15.0))))
         for j in range(6))

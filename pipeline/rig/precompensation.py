@@ -59,41 +59,37 @@ def discrete_response(model: TrackingModel, joint: int, period: float, theta: np
     whole, fraction = delay_steps(model, period)
     z1 = np.exp(-1j * theta)
     interpolation = (1.0 - fraction) + fraction * z1
+    return whole, interpolation * _lag(model, joint, period, z1)
+
+
+def _lag(model: TrackingModel, joint: int, period: float, z1: np.ndarray) -> np.ndarray:
+    """G(θ) of one joint's discrete lag (its second-order section) at z⁻¹ = ``z1``."""
     sos = model.lag_sos(joint, period)[0]
-    lag = (sos[0] + sos[1] * z1 + sos[2] * z1 * z1) / (sos[3] + sos[4] * z1 + sos[5] * z1 * z1)
-    return whole, interpolation * lag
+    return (sos[0] + sos[1] * z1 + sos[2] * z1 * z1) / (sos[3] + sos[4] * z1 + sos[5] * z1 * z1)
 
 
 def compensator_response(
     model: TrackingModel, joint: int, frequency_hz: np.ndarray, period: float, cutoff_hz: float
 ) -> np.ndarray:
     """C(θ) of one joint at ``frequency_hz`` (the command's frequency response relative to the ideal q)."""
-    theta = 2.0 * np.pi * np.asarray(frequency_hz, dtype=float) * period
-    whole, partial = discrete_response(model, joint, period, theta)
-    weight = taper(frequency_hz, cutoff_hz)
-    inverse = np.zeros_like(partial)
-    inside = weight > 0.0  # the lag's sampling zero sits near Nyquist: never divide where W = 0
-    inverse[inside] = weight[inside] / partial[inside]
-    return np.exp(1j * theta * whole) * (inverse + 1.0 - weight)
+    return compensator_responses(model, frequency_hz, period, cutoff_hz, joints=(joint,))[0]
 
 
-def compensator_responses(model: TrackingModel, frequency_hz: np.ndarray, period: float, cutoff_hz: float
-                          ) -> list[np.ndarray]:
-    """:func:`compensator_response` of every joint, the parts the joints share (e^{−jθ}, the fractional delay's
-    interpolation, the taper, the whole-period advance: the delay is the model's, not a joint's) computed once:
-    the same operations on the same values, so each array is the one the per-joint call gives."""
+def compensator_responses(model: TrackingModel, frequency_hz: np.ndarray, period: float, cutoff_hz: float,
+                          joints: tuple[int, ...] | None = None) -> list[np.ndarray]:
+    """:func:`compensator_response` of each of ``joints`` (default: every joint), the parts the joints share
+    (e^{−jθ}, the fractional delay's interpolation, the taper, the whole-period advance: the delay is the model's,
+    not a joint's) computed once."""
     theta = 2.0 * np.pi * np.asarray(frequency_hz, dtype=float) * period
     whole, fraction = delay_steps(model, period)
     z1 = np.exp(-1j * theta)
     interpolation = (1.0 - fraction) + fraction * z1
     weight = taper(frequency_hz, cutoff_hz)
-    inside = weight > 0.0
+    inside = weight > 0.0  # the lag's sampling zero sits near Nyquist: never divide where W = 0
     advance = np.exp(1j * theta * whole)
     responses = []
-    for joint in range(model.joints):
-        sos = model.lag_sos(joint, period)[0]
-        lag = (sos[0] + sos[1] * z1 + sos[2] * z1 * z1) / (sos[3] + sos[4] * z1 + sos[5] * z1 * z1)
-        partial = interpolation * lag
+    for joint in range(model.joints) if joints is None else joints:
+        partial = interpolation * _lag(model, joint, period, z1)
         inverse = np.zeros_like(partial)
         inverse[inside] = weight[inside] / partial[inside]
         responses.append(advance * (inverse + 1.0 - weight))
@@ -119,8 +115,8 @@ def joint_peak_gains(model: TrackingModel, period: float, cutoff_hz: float) -> l
 def _joint_peak_gains(model: TrackingModel, period: float, cutoff_hz: float) -> tuple[tuple[float, float], ...]:
     frequency = np.linspace(0.0, 0.5 / period, 4001)
     out = []
-    for j in range(model.joints):
-        gain = np.abs(compensator_response(model, j, frequency, period, cutoff_hz))
+    for response in compensator_responses(model, frequency, period, cutoff_hz):
+        gain = np.abs(response)
         k = int(np.argmax(gain))
         out.append((float(gain[k]), float(frequency[k])))
     return tuple(out)
