@@ -7,16 +7,8 @@ The transfer functions of :mod:`pipeline.washout.filters` and :mod:`pipeline.was
 objects for the Bode plots' eight curves cost 51–64 ms per washout set on the loaded 2-core machine, the formulas
 0.27 ms (``bench/bench_bode.py``; issue 19 item 2: the Bode's budget is 100 ms). This module evaluates the same
 rational functions at s = j2πf (``tests/test_bode_fast.py`` checks them against the transfer functions to 1e-8):
-
-=========  ==========================  ====================================
-order      high-pass                   low-pass
-=========  ==========================  ====================================
-1          K·s/(s+ω)                   K·ω/(s+ω)
-2          K·s²/(s²+2ζωs+ω²)           K·ω²/(s²+2ζωs+ω²)
-3          product of orders 1 and 2   product of orders 1 and 2
-=========  ==========================  ====================================
-
-and the drift compensator HPd(s) = s²/(s² + 2ζ_d ω_d s + ω_d²) (paper eq. 2).
+the prototypes of the table in :mod:`pipeline.washout.filters` (orders 1–3, high- and low-pass), and the drift
+compensator HPd(s) = s²/(s² + 2ζ_d ω_d s + ω_d²) (paper eq. 2).
 """
 
 from __future__ import annotations
